@@ -243,6 +243,27 @@ def test_p3dx_velocity_command_moves_the_emulated_robot_and_is_clamped(emulators
             d.set_velocity(float("nan"), 0.0)
 
 
+def test_p3dx_emergency_stop_zeroes_the_command_and_says_so_and_driving_resumes(emulators):
+    calls, estops = [], []
+    emu = emulators(P3DXEmulator, lambda v, w: calls.append((v, w)), P3DXState,
+                    on_estop=lambda: estops.append(list(calls)))
+    with P3DX(emu.port, LIMITS, pulse_period_s=0.2) as d:
+        d.set_velocity(0.3, 0.2)
+        assert wait_until(lambda: calls and calls[-1][0] == pytest.approx(0.3))
+        d.stop()  # a plain STOP is not an emergency
+        assert wait_until(lambda: calls[-1] == (0.0, 0.0))
+        time.sleep(0.05)
+        assert estops == [] and emu.estops == 0
+        d.set_velocity(0.3, 0.0)
+        assert wait_until(lambda: calls[-1][0] == pytest.approx(0.3))
+        d.emergency_stop()
+        assert d.last_command == (0.0, 0.0)
+        assert wait_until(lambda: emu.estops == 1)
+        assert estops[0][-1] == (0.0, 0.0)  # the zero command came first
+        d.set_velocity(0.2, 0.0)  # the motors stayed enabled
+        assert wait_until(lambda: calls[-1][0] == pytest.approx(0.2))
+
+
 def test_p3dx_odometry_and_encoders_follow_the_built_in_model(emulators):
     emu = emulators(P3DXEmulator)
     with P3DX(emu.port, LIMITS) as d:

@@ -83,6 +83,18 @@ class RecordingBase:
         self.closed = True
 
 
+class EstopBase(RecordingBase):
+    """A base with an emergency stop (the P3-DX's E_STOP), logged as ("estop",)."""
+
+    def __init__(self, clock):
+        super().__init__(clock)
+        self.estops = []
+
+    def emergency_stop(self):
+        self.estops.append(self.clock())
+        self.log.append(("estop",))
+
+
 def scan_at(t, valid=True):
     return ScanSample(t, np.full(BEAMS, 2.0), np.full(BEAMS, 90.0), np.full(BEAMS, valid))
 
@@ -124,9 +136,9 @@ class Streams:
         return None
 
 
-def make_loop(cycle=None, limits=RobotLimits(), watchdog=WatchdogParams()):
+def make_loop(cycle=None, limits=RobotLimits(), watchdog=WatchdogParams(), base_cls=RecordingBase):
     clock = FakeClock()
-    base = RecordingBase(clock)
+    base = base_cls(clock)
     loop = NavigationLoop(object(), object(), base, (3.0, 0.0), cycle=cycle or FakeCycle(),
                           limits=limits, watchdog=watchdog, status=StatusLine(0), clock=clock)
     loop.start(clock())
@@ -167,6 +179,43 @@ def test_a_silent_stream_stops_the_robot_at_its_first_check_and_the_loop_resumes
     assert first_call_after["times"][0] > silent_from or stream != "scan"
     # acceleration from rest is bounded again: one nominal cycle of credit at most
     assert moving[0][1] <= RobotLimits().max_accel_mps2 * loop.nominal_period_s + 1e-12
+
+
+def test_a_watchdog_stop_is_an_emergency_stop_where_the_base_has_one():
+    loop, base, clock, streams = make_loop(base_cls=EstopBase)
+    streams.run_until(clock.now + 1.0)
+    assert base.estops == [] and any(v > 0 for _, v, _ in base.commands)
+    streams.on["gyro"] = False
+    last = streams.last["gyro"]
+    streams.run_until(clock.now + 0.4)
+    # E_STOP at the first check after the timeout, and no velocity command meanwhile
+    assert len(base.estops) == 1 and last + 0.2 < base.estops[0] <= last + 0.2 + STEP + 1e-9
+    assert commands_between(base, base.estops[0] - 1e-9, clock.now) == []
+    assert loop.last_command == (0.0, 0.0) and loop.stops == 1
+    streams.on["gyro"] = True
+    streams.run_until(clock.now + 0.5)
+    assert any(v > 0 for t, v, _ in base.commands if t > base.estops[0])  # VEL moves it again
+
+
+def test_at_the_goal_the_stop_is_a_plain_one():
+    loop, base, clock, streams = make_loop(FakeCycle(reached_at=5), base_cls=EstopBase)
+    assert streams.run_until(clock.now + 3.0) == "reached"
+    loop._shutdown()
+    assert base.estops == [] and base.commands[-1][1:] == (0.0, 0.0)
+
+
+def test_a_run_that_ends_while_driving_brakes_hard_before_closing():
+    loop, base, clock, streams = make_loop(base_cls=EstopBase)
+    streams.run_until(clock.now + 1.0)
+    assert loop.last_command[0] > 0
+    loop._shutdown()
+    assert base.log[-2:] == [("estop",), ("close",)]
+
+
+def test_a_cycle_that_rejects_its_input_brakes_hard():
+    loop, base, clock, streams = make_loop(FakeCycle(fail_at=8), base_cls=EstopBase)
+    streams.run_until(clock.now + 1.0)
+    assert loop.cycle_errors == 1 and len(base.estops) == 1
 
 
 def test_scans_without_a_single_distance_do_not_feed_the_watchdog():

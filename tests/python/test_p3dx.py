@@ -21,6 +21,11 @@ def test_sync_packets_are_the_documented_bytes():
     assert ar.command(ar.SYNC2) == bytes.fromhex("FA FB 03 02 00 02")
 
 
+def test_stop_and_emergency_stop_are_argument_less_commands_29_and_55():
+    assert ar.command(ar.STOP) == bytes.fromhex("FA FB 03 1D 00 1D")
+    assert ar.command(ar.ESTOP) == bytes.fromhex("FA FB 03 37 00 37")
+
+
 def test_checksum_sums_big_endian_pairs_and_xors_an_odd_last_byte():
     assert ar.checksum(bytes.fromhex("04 3B 01 00")) == 0x043B + 0x0100
     assert ar.checksum(bytes.fromhex("02 41 42")) == 0x0241 ^ 0x42

@@ -124,22 +124,39 @@ def test_with_bit_flips_a_laser_stall_and_a_port_reopen_it_still_reaches_the_goa
     assert world.lms.stats.bits_flipped > 10  # ~35 expected: 1e-4 of ~350 kB
 
     log = world.log
-    stall = log.event("laser_stall")
-    s, e = stall["start"], stall["end"]
-    before = [c for c in log.commands if c[0] <= s]
-    assert before[-1][1] > 0.1, "the robot was driving when the laser stalled"
-    zeros = [c for c in log.commands if c[0] > s and c[1:] == (0.0, 0.0)]
-    t_zero = zeros[0][0]
-    assert t_zero < e, "v = w = 0 was commanded while the laser was silent"
-    assert [c for c in log.commands if t_zero < c[0] <= e] == []  # and nothing else until it ended
-    # the robot model brakes at its deceleration from the zero command on
-    a = world.robot.params.accel_m_s2
-    braking = [st for st in log.states if t_zero < st[0] <= e]
-    speeds = [st[6] for st in braking]
-    assert all(b <= a_ + 1e-9 for a_, b in zip(speeds, speeds[1:]))
-    v0 = next(st[6] for st in log.states if st[0] > t_zero)
-    expected = max(0.0, v0 - a * (braking[-1][0] - braking[0][0]))
-    assert speeds[-1] == pytest.approx(expected, abs=0.02)
+    stall, reopen = log.event("laser_stall"), log.event("laser_reopen")
+    estops = [ev["t"] for ev in log.events if ev["event"] == "estop"]
+    brake = world.robot.params.estop_decel_m_s2
+    step = world.lidar.params.scan_period_s  # one simulation step
+    # (start, end, what): the laser is silent from start to end; after the port reopens
+    # the driver's start-up at 9600 baud takes longer, so that outage ends when the loop
+    # drives again
+    outages = [(stall["start"], stall["end"], "laser stall"),
+               (reopen["closed"], None, "laser port closed")]
+    for start, end, what in outages:
+        before = [c for c in log.commands if c[0] <= start]
+        assert before[-1][1] > 0.1, f"the robot was driving when the {what} began"
+        # the watchdog's E_STOP reached the robot 0.2 s (+ one check) into the outage
+        t_stop = next(t for t in estops if t > start)
+        assert start + 0.15 < t_stop < start + 0.3, what
+        zero = next(c for c in log.commands if c[0] > start and c[1:] == (0.0, 0.0))
+        assert zero[0] <= t_stop, what
+        t_move = next(c[0] for c in log.commands if c[0] > t_stop and (c[1] or c[2]))
+        end = t_move if end is None else end
+        assert t_move >= end, f"nothing moved the robot before the {what} ended"
+        # the robot itself: braking from the E_STOP on, then at rest until it is told to move
+        v0 = next(abs(st[6]) for st in log.states if st[0] > t_stop)
+        t_rest = t_stop + v0 / brake + 2 * step
+        assert t_rest < end, what
+        held = [st for st in log.states if t_stop < st[0] <= t_move]
+        speeds = [abs(st[6]) for st in held]
+        assert all(b <= a + 1e-9 for a, b in zip(speeds, speeds[1:])), what
+        at_rest = [st for st in held if st[0] >= t_rest]
+        assert len(at_rest) >= 3 and all(st[6] == 0.0 and st[7] == 0.0 for st in at_rest), \
+            f"the robot is at zero velocity from {t_rest - start:.2f} s into the {what}"
+    assert world.p3dx.estops == len(estops) >= 2
+    # the robot's true path: the same goal, no collision or stall
+    assert snap["event"] is None
 
 
 def test_ptinav_emulate_serves_the_devices_and_writes_their_configuration(tmp_path):

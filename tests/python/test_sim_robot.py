@@ -56,6 +56,28 @@ def test_speed_turn_rate_and_acceleration_are_limited():
     assert spin.omega == pytest.approx(p.max_turn_rate_rad_s)
 
 
+def test_an_emergency_stop_brakes_at_its_own_deceleration_and_overrides_the_command():
+    p = P3dxParams(**QUIET)
+    normal = P3dxModel(Terrain.flat((12.0, 6.0)), (1.0, 3.0), 0.0, p)
+    hard = P3dxModel(Terrain.flat((12.0, 6.0)), (1.0, 3.0), 0.0, p)
+    for robot in (normal, hard):
+        drive(robot, 0.4, 0.5, 2.0)
+        assert robot.v == pytest.approx(0.4) and robot.omega == pytest.approx(0.5)
+    p0 = hard.true_pose
+    hard.step(0.4, 0.5, 0.1, emergency=True)  # the command is ignored: it brakes
+    assert hard.v == pytest.approx(0.4 - p.estop_decel_m_s2 * 0.1)
+    half = 0.5 * p.track_width_m
+    assert hard.omega == pytest.approx(max(0.0, 0.5 - p.estop_decel_m_s2 / half * 0.1))
+    hard.step(0.0, 0.0, 0.2, emergency=True)
+    assert hard.v == 0.0 and hard.omega == 0.0  # at rest 0.2 s after the stop
+    # stopping distance v²/2a, within one substep's travel
+    p1 = hard.true_pose
+    travel = math.hypot(p1.x - p0.x, p1.y - p0.y)
+    assert travel == pytest.approx(0.4 ** 2 / (2 * p.estop_decel_m_s2), abs=0.4 * p.max_substep_s)
+    normal.step(0.0, 0.0, 0.3)
+    assert normal.v == pytest.approx(0.4 - p.accel_m_s2 * 0.3)  # a plain stop is gentler
+
+
 def test_turning_in_place_turns_by_omega_times_t_and_stays_put():
     robot = P3dxModel(Terrain.flat((12.0, 6.0)), (6.0, 3.0), 0.0, P3dxParams(**QUIET))
     drive(robot, 0.0, 0.5, 1.0)                          # ramp-up: 100°/s² reaches 0.5 rad/s in 0.29 s

@@ -59,7 +59,7 @@ SONAR = 28
 STOP = 29
 VEL2 = 32
 HOSTBAUD = 50
-ESTOP = 55
+ESTOP = 55  #: E_STOP: emergency stop, overrides the deceleration (P3OM ch. 6)
 
 # Server packet types
 SIP_STOPPED = 0x32  #: standard SIP, motors stopped
@@ -779,8 +779,16 @@ class P3DX:
         return self.last_command
 
     def stop(self) -> None:
-        """STOP: both wheels to zero at once."""
+        """STOP: both wheels to zero at the robot's configured deceleration; the motors
+        stay enabled."""
         self._write(command(STOP))
+        self.last_command = (0.0, 0.0)
+
+    def emergency_stop(self) -> None:
+        """E_STOP: both wheels to zero as abruptly as the controller can (it "overrides
+        deceleration", P3OM ch. 6). The motors stay enabled and the next VEL / RVEL
+        moves the robot again."""
+        self._write(command(ESTOP))
         self.last_command = (0.0, 0.0)
 
     def pulse(self) -> None:

@@ -8,8 +8,12 @@ ch. 6):
 - after the handshake command numbers 0, 1, 2 mean PULSE, OPEN, CLOSE; OPEN starts a
   standard SIP every ``sip_period_s`` (100 ms); CLOSE stops it and the motors and waits
   for a new handshake;
-- ENABLE, VEL, RVEL, VEL2, STOP, ESTOP, SETV, SETRV, SETA, SETO and ENCODER act on the
+- ENABLE, VEL, RVEL, VEL2, STOP, E_STOP, SETV, SETRV, SETO and ENCODER act on the
   robot: motion commands reach the simulator through ``on_command(v_mps, omega_radps)``;
+  E_STOP ("emergency stop, overrides deceleration", P3OM ch. 6) also calls
+  ``on_estop()``, so that the simulated robot brakes hard rather than at its
+  deceleration; SETA and SETRA are accepted and ignored (the simulator's robot has its
+  own acceleration limits);
   SIPs (and, after ENCODER 1, encoder packets) are built from ``state()``;
 - a watchdog (``watchdog_s``, 2 s as ARCOS's default) stops the motors when no client
   packet arrives for that long; the next motion command moves the robot again.
@@ -106,7 +110,11 @@ class P3DXEmulator(DeviceEmulator):
     ----------
     on_command : callable, optional
         ``on_command(v_mps, omega_radps)`` whenever the commanded motion changes (also
-        on STOP, CLOSE, ENABLE 0 and watchdog stops). Called from the emulator thread.
+        on STOP, E_STOP, CLOSE, ENABLE 0 and watchdog stops). Called from the emulator
+        thread.
+    on_estop : callable, optional
+        ``on_estop()`` on every E_STOP, after ``on_command(0, 0)``; the emergency lasts
+        until the next motion command that is not a stop.
     state : callable, optional
         ``state() -> P3DXState`` (or a tuple ``(x_m, y_m, theta_rad, v_left_mps,
         v_right_mps)``), read for every SIP. Without both callbacks, a
@@ -142,7 +150,8 @@ class P3DXEmulator(DeviceEmulator):
                  params: ar.P3DXParams = ar.P3DXParams(), sip_period_s: float = 0.1,
                  watchdog_s: float = 2.0, max_v_mps: float = 2.2,
                  max_omega_radps: float = math.radians(500.0),
-                 faults: Optional[FaultConfig] = None) -> None:
+                 faults: Optional[FaultConfig] = None,
+                 on_estop: Optional[Callable[[], None]] = None) -> None:
         if not sip_period_s > 0 or not watchdog_s > 0:
             raise ValueError("sip_period_s, watchdog_s: must be positive")
         if link is None:
@@ -162,10 +171,12 @@ class P3DXEmulator(DeviceEmulator):
             self.model = UnicycleModel(params)
             on_command, state = self.model.on_command, None
         self._on_command = on_command
+        self._on_estop = on_estop
         self._state = state
         self._parser = ar.ArcosParser()
         self._reset_session()
         self.watchdog_trips = 0
+        self.estops = 0
         self.packets_received = 0
         self.sips_sent = 0
         self.encoder_packets_sent = 0
@@ -250,8 +261,13 @@ class P3DXEmulator(DeviceEmulator):
             v = (left + right) / 2.0 / 1000.0
             w = (right - left) / 2.0 * self.params.diff_conv_factor
             self._command(v, w)
-        elif cmd in (ar.STOP, ar.ESTOP):
+        elif cmd == ar.STOP:
             self._command(0.0, 0.0)
+        elif cmd == ar.ESTOP:
+            self._command(0.0, 0.0)
+            self.estops += 1
+            if self._on_estop is not None:
+                self._on_estop()
         elif cmd == ar.ENCODER and arg is not None:
             self.encoder_stream = arg > 0
         elif cmd == ar.SETO:

@@ -119,8 +119,9 @@ class WorldLog:
         [m, rad] and actual speed and turn rate [m/s, rad/s].
     events : list of dict
         ``first_motion``, ``faults_on``, ``laser_stall`` (``start``, ``end``),
-        ``laser_reopen`` (``closed``, ``reopened``), ``robot_event`` (collision, stall,
-        tip-over).
+        ``laser_reopen`` (``closed``, ``reopened``), ``estop`` (an E_STOP reached the
+        robot, which brakes at ``P3dxParams.estop_decel_m_s2`` until the next motion
+        command), ``robot_event`` (collision, stall, tip-over).
     """
 
     commands: List[tuple] = field(default_factory=list)
@@ -192,6 +193,7 @@ class EmulatedRobot:
         self._stop = threading.Event()
         self._thread: Optional[threading.Thread] = None
         self._cmd = (0.0, 0.0)
+        self._emergency = False  # an E_STOP holds until the next motion command
         self._first_motion: Optional[float] = None
         self._faults_done = {"on": False, "stall": False, "reopen": False}
         self._robot_event_logged = False
@@ -204,12 +206,14 @@ class EmulatedRobot:
         self.port_dir = d
         self.lms = LMS200Emulator(self._scan_source, symlink=d / "lms", supports_reflectivity=True)
         self.gyro = VG700Emulator(self._rates_source, symlink=d / "gyro")
-        self.p3dx = P3DXEmulator(self._on_command, self._state_source, symlink=d / "robot")
+        self.p3dx = P3DXEmulator(self._on_command, self._state_source, symlink=d / "robot",
+                                 on_estop=self._on_estop)
         self.p3dx_tcp: Optional[P3DXEmulator] = None
         if tcp_port is not None:
             try:
                 self.p3dx_tcp = P3DXEmulator(self._on_command, self._state_source,
-                                             tcp_address=(tcp_host, int(tcp_port)))
+                                             tcp_address=(tcp_host, int(tcp_port)),
+                                             on_estop=self._on_estop)
             except OSError as exc:
                 for emu in (self.lms, self.gyro, self.p3dx):
                     emu.stop()
@@ -306,10 +310,19 @@ class EmulatedRobot:
         now = time.monotonic()
         with self._lock:
             self._cmd = (float(v), float(omega))
+            if v or omega:
+                self._emergency = False
             self.log.commands.append((now, float(v), float(omega)))
             if self._first_motion is None and (v or omega):
                 self._first_motion = now
                 self.log.events.append({"event": "first_motion", "t": now})
+
+    def _on_estop(self) -> None:
+        now = time.monotonic()
+        with self._lock:
+            self._cmd = (0.0, 0.0)
+            self._emergency = True
+            self.log.events.append({"event": "estop", "t": now})
 
     # -- the simulation thread ----------------------------------------------------------
     def _publish(self, pose_w: Pose, v: float, omega: float, scan) -> None:
@@ -343,8 +356,9 @@ class EmulatedRobot:
                 continue
             with self._lock:
                 v_cmd, w_cmd = self._cmd
+                emergency = self._emergency
             pose0, ts0 = self.robot.true_pose, self.robot.t
-            step = self.robot.step(v_cmd, w_cmd, dt)
+            step = self.robot.step(v_cmd, w_cmd, dt, emergency=emergency)
             scan = self.lidar.scan(pose0, ts0, pose_end=step.pose)
             ranges = np.where(scan.valid, scan.ranges, np.nan)  # no echo: the device's code
             self._publish(step.pose, step.v, step.omega, (ranges, scan.reflectivity))

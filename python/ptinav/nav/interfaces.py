@@ -43,13 +43,17 @@ class Gyro(Protocol):
 class Base(Protocol):
     """A differential-drive base: ``read_encoders`` returns an object with
     ``t_monotonic`` [s], ``d_left_m`` and ``d_right_m`` (wheel travel since the previous
-    reading) [m]; ``set_velocity`` sends (v [m/s], ω [rad/s]) and returns what was sent."""
+    reading) [m]; ``set_velocity`` sends (v [m/s], ω [rad/s]) and returns what was sent;
+    ``emergency_stop`` brings the wheels to rest as fast as the base can (the P3-DX's
+    E_STOP). A base without ``emergency_stop`` gets ``set_velocity(0, 0)`` instead."""
 
     def open(self) -> Any: ...
 
     def read_encoders(self, timeout_s: float) -> Any: ...
 
     def set_velocity(self, v_mps: float, omega_radps: float) -> Tuple[float, float]: ...
+
+    def emergency_stop(self) -> None: ...
 
     def close(self) -> None: ...
 

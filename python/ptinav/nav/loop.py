@@ -238,11 +238,11 @@ class NavigationLoop:
                 self.trips[s] += 1
             if not self._faulted:
                 self.stops += 1
-                self._send_stop(self._clock())
+                self._send_stop(self._clock(), emergency=True)  # driving blind: brake hard
                 self.metrics.break_stretch()
                 self.events.append({"t": now - self.t_start, "event": "stop", "streams": sorted(faults)})
             elif self.last_command != (0.0, 0.0):  # the stop did not get through: again
-                self._send_stop(self._clock())
+                self._send_stop(self._clock(), emergency=True)
             self._faulted = faults
             self._batch.clear()
         elif self._faulted:
@@ -374,7 +374,7 @@ class NavigationLoop:
         except ValueError as exc:  # inconsistent input: skip the cycle, stand still
             self.cycle_errors += 1
             self.last_error = f"cycle: {exc}"
-            self._send_stop(self._clock())
+            self._send_stop(self._clock(), emergency=True)
             self.metrics.break_stretch()
             return False
         compute = time.perf_counter() - t0
@@ -396,9 +396,14 @@ class NavigationLoop:
                                float(times[-1]), t_write, compute)
         return bool(command.reached)
 
-    def _send(self, v: float, w: float) -> bool:
+    def _send(self, v: float, w: float, emergency: bool = False) -> bool:
+        estop = getattr(self.base, "emergency_stop", None) if emergency else None
         try:
-            sent = self.base.set_velocity(v, w)
+            if estop is not None:
+                estop()
+                sent = (0.0, 0.0)
+            else:
+                sent = self.base.set_velocity(v, w)
         except Exception as exc:  # a lost port (the reader reopens it) or a driver caught
             # between close and reopen: counted, never fatal; ARCOS stops the motors by
             # itself when no packet arrives for its watchdog time
@@ -408,9 +413,11 @@ class NavigationLoop:
         self.last_command = (float(sent[0]), float(sent[1])) if sent is not None else (v, w)
         return True
 
-    def _send_stop(self, t: float) -> None:
+    def _send_stop(self, t: float, emergency: bool = False) -> None:
+        """v = ω = 0 now; ``emergency``: as abruptly as the base can (docs/robot.md,
+        "Safety")."""
         self.limiter.stop(t)
-        self._send(0.0, 0.0)
+        self._send(0.0, 0.0, emergency)
 
     def _status(self, now: float) -> Status:
         if self._faulted:
@@ -441,8 +448,10 @@ class NavigationLoop:
                                              reconnect_delay_s=lp.reconnect_delay_s).start())
 
     def _shutdown(self) -> None:
-        # motors first: v = ω = 0 before anything else can go wrong
-        self._send_stop(self._clock())
+        # motors first: v = ω = 0 before anything else can go wrong; a signal, an
+        # exception or the time limit ends the run with the robot perhaps still moving,
+        # so it brakes hard; at the goal the last command was already a stop
+        self._send_stop(self._clock(), emergency=self.last_command != (0.0, 0.0))
         self.status.close()
         for r in self.readers:
             r._stop.set()

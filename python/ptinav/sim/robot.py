@@ -172,6 +172,11 @@ class P3dxParams:
         Speed limits (1.2 m/s, 300°/s).
     accel_m_s2, turn_accel_rad_s2 : float
         Acceleration limits (0.3 m/s², 100°/s²).
+    estop_decel_m_s2 : float
+        Deceleration of each wheel during an emergency stop (ARCOS E_STOP, which
+        "overrides deceleration") [m/s²] (2.0; an assumption, not a manual's figure: about
+        0.2 g, well inside the grip of rubber tyres). The turn rate brakes at this divided
+        by half the track.
     max_step_m : float
         Highest step a wheel climbs [m] (0.025).
     max_grade_rad : float
@@ -217,6 +222,7 @@ class P3dxParams:
     max_turn_rate_rad_s: float = math.radians(300.0)
     accel_m_s2: float = 0.3
     turn_accel_rad_s2: float = math.radians(100.0)
+    estop_decel_m_s2: float = 2.0
     max_step_m: float = 0.025
     max_grade_rad: float = math.atan(0.25)
     tip_angle_rad: float = math.radians(25.0)
@@ -242,7 +248,7 @@ class P3dxParams:
                 raise ValueError(f"P3dxParams.{f.name}: must be a finite number, got {v!r}")
         positive = ("wheel_diameter_m", "track_width_m", "body_length_m", "body_width_m",
                     "ground_clearance_m", "caster_diameter_m", "max_speed_m_s", "max_turn_rate_rad_s",
-                    "accel_m_s2", "turn_accel_rad_s2", "max_step_m", "max_grade_rad", "tip_angle_rad",
+                    "accel_m_s2", "turn_accel_rad_s2", "estop_decel_m_s2", "max_step_m", "max_grade_rad", "tip_angle_rad",
                     "max_substep_s", "encoder_ticks_per_rev", "encoder_rate_hz", "gyro_rate_hz")
         for name in positive:
             if not getattr(self, name) > 0.0:
@@ -590,7 +596,7 @@ class P3dxModel:
         return state
 
     # -- motion --------------------------------------------------------------------------
-    def step(self, v_cmd: float, omega_cmd: float, dt: float) -> StepResult:
+    def step(self, v_cmd: float, omega_cmd: float, dt: float, *, emergency: bool = False) -> StepResult:
         """Drive with commanded speed and turn rate for ``dt`` seconds.
 
         Parameters
@@ -601,6 +607,9 @@ class P3dxModel:
             Commanded turn rate about the body z axis [rad/s] (counter-clockwise positive).
         dt : float
             Duration [s], in (0, 3600].
+        emergency : bool
+            An emergency stop is in force: the command is (0, 0) whatever is passed, and
+            the robot brakes at ``estop_decel_m_s2`` instead of its acceleration limits.
 
         Returns
         -------
@@ -614,6 +623,11 @@ class P3dxModel:
         p = self.params
         v_cmd = max(-p.max_speed_m_s, min(p.max_speed_m_s, float(v_cmd)))
         omega_cmd = max(-p.max_turn_rate_rad_s, min(p.max_turn_rate_rad_s, float(omega_cmd)))
+        if emergency:
+            v_cmd = omega_cmd = 0.0
+            rates = (p.estop_decel_m_s2, p.estop_decel_m_s2 / (0.5 * p.track_width_m))
+        else:
+            rates = (p.accel_m_s2, p.turn_accel_rad_s2)
         n = max(1, math.ceil(dt / p.max_substep_s - 1e-9))
         h = dt / n
         g_t, g_w, e_t, e_l, e_r = [], [], [], [], []
@@ -621,7 +635,7 @@ class P3dxModel:
         for i in range(n):
             # Each substep ends at an exact fraction of the step, so time does not drift.
             t_end = t_begin + dt if i == n - 1 else t_begin + (i + 1) * h
-            self._substep(v_cmd, omega_cmd, t_end - self._t, t_end, g_t, g_w, e_t, e_l, e_r)
+            self._substep(v_cmd, omega_cmd, rates, t_end - self._t, t_end, g_t, g_w, e_t, e_l, e_r)
         gyro = GyroSamples(np.array(g_t, dtype=float), np.array(g_w, dtype=float).reshape(-1, 3))
         enc = EncoderSamples(np.array(e_t, dtype=float), np.array(e_l, dtype=np.int64),
                              np.array(e_r, dtype=np.int64))
@@ -633,15 +647,15 @@ class P3dxModel:
         if self.event is None:
             self.event = f"t = {self._t:.3f} s: {message}"
 
-    def _substep(self, v_cmd, omega_cmd, h, t_end, g_t, g_w, e_t, e_l, e_r) -> None:
+    def _substep(self, v_cmd, omega_cmd, rates, h, t_end, g_t, g_w, e_t, e_l, e_r) -> None:
         p = self.params
         t_start = self._t
         r_old = rotation_from_euler(self._roll, self._pitch, self._yaw)
         moved = False
         dist = np.zeros(2)
         if not self.halted:
-            v = _approach(self._v, v_cmd, p.accel_m_s2 * h)
-            w = _approach(self._omega, omega_cmd, p.turn_accel_rad_s2 * h)
+            v = _approach(self._v, v_cmd, rates[0] * h)
+            w = _approach(self._omega, omega_cmd, rates[1] * h)
             # Planar motion of the axle midpoint: v along the tilted body x axis, whose
             # horizontal part is cos θ; yaw rate from the body z rate, ψ̇ ≈ r cos φ / cos θ.
             yaw_rate = w * math.cos(self._roll) / math.cos(self._pitch)

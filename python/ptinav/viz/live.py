@@ -539,3 +539,14 @@ class _ObservedBase:
         except Exception:
             self._tap.errors += 1
         return sent
+
+    def emergency_stop(self) -> None:
+        estop = getattr(self._inner, "emergency_stop", None)
+        if estop is None:  # what the loop does for such a base
+            self.set_velocity(0.0, 0.0)
+            return
+        estop()
+        try:
+            self._tap.live.publish_command(self._tap.clock(), 0.0, 0.0)
+        except Exception:
+            self._tap.errors += 1
