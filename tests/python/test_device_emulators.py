@@ -160,6 +160,7 @@ def test_lms_bit_flips_are_rejected_by_crc_and_streaming_goes_on(emulators):
         assert emu.stats.bits_flipped > 0 and emu.stats.bytes_dropped > 0
         c = d.counters
         assert c.link.crc_errors + c.link.framing_errors >= 1
+        assert c.link.naks == c.naks == 0  # a flipped byte in a scan is not an answer
         assert len(got) > 20
         for s in got:  # nothing corrupted gets through
             assert_scan_matches_source(s)

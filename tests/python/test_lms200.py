@@ -130,6 +130,18 @@ def test_parser_reports_ack_and_nak_in_stream_order():
     assert kinds == ["Control-nak", "Control-ack", "Telegram", "Control-ack"]
 
 
+def test_with_controls_off_ack_and_nak_bytes_are_stray_bytes():
+    frame = lms.reply(lms.CMD_TYPE, b"LMS200;30106")
+    p = lms.TelegramParser(controls=False)
+    events = p.feed(bytes((lms.NAK, lms.ACK)) + frame + bytes((lms.ACK,)), 1.0)
+    assert [type(e).__name__ for e in events] == ["Telegram"]
+    c = p.counters
+    assert (c.acks, c.naks, c.discarded_bytes) == (0, 0, 3)
+    p.controls = True  # the driver sent a request: the answer counts
+    (ack,) = p.feed(bytes((lms.ACK,)), 2.0)
+    assert isinstance(ack, lms.Control) and ack.is_ack and p.counters.acks == 1
+
+
 def test_parser_skips_garbage_and_counts_it():
     frame = lms.reply(lms.CMD_MODE, b"\x00")
     garbage = bytes((0x41, 0x00, 0x80, 0xFF))  # no STX, ACK or NAK in it

@@ -212,7 +212,8 @@ class LinkCounters:
     discarded_bytes : int
         Bytes skipped while searching for a telegram start (not ACK/NAK).
     acks, naks : int
-        Stand-alone ACK and NAK bytes.
+        Stand-alone ACK and NAK bytes taken while ``controls`` was on (for the driver:
+        the answers to its requests).
     """
 
     telegrams: int = 0
@@ -243,7 +244,11 @@ class TelegramParser:
         Address bytes that may follow STX (``(0x80,)`` on the host side, ``(0x00,)`` on
         the device side).
     controls : bool
-        Report stand-alone ACK/NAK bytes as :class:`Control` events.
+        Report stand-alone ACK/NAK bytes as :class:`Control` events (the attribute
+        ``controls`` may be changed between feeds). Off, such bytes are discarded like any
+        other stray byte: the LMS sends ACK/NAK only in answer to a request (TL §4.3), so
+        the driver turns controls on only while it waits for one, and a corrupted scan's
+        0x06 or 0x15 bytes are not mistaken for answers.
     byte_time_s : float
         Line time of one byte [s] (10 bits / baud). A telegram that completes inside a
         chunk is stamped earlier than the chunk by the line time of the bytes after it,
@@ -253,7 +258,7 @@ class TelegramParser:
     def __init__(self, addresses: Sequence[int] = (HOST_ADDRESS,), controls: bool = True,
                  byte_time_s: float = 0.0) -> None:
         self._addresses = frozenset(int(a) for a in addresses)
-        self._controls = controls
+        self.controls = bool(controls)
         self.byte_time_s = float(byte_time_s)
         self._last_t = -math.inf
         self._buf = bytearray()
@@ -311,10 +316,10 @@ class TelegramParser:
     def _skip(self, events: list, n: int, t: Optional[float]) -> None:
         """Discard ``n`` bytes from the front, reporting ACK/NAK among them."""
         for b in self._buf[:n]:
-            if self._controls and b == ACK:
+            if self.controls and b == ACK:
                 self.counters.acks += 1
                 events.append(Control(b, t if t is not None else float("nan")))
-            elif self._controls and b == NAK:
+            elif self.controls and b == NAK:
                 self.counters.naks += 1
                 events.append(Control(b, t if t is not None else float("nan")))
             else:
@@ -931,7 +936,7 @@ class LMS200:
         self.restore_baud_on_close = bool(restore_baud_on_close)
         self._port: Optional[TimedPort] = None
         self._line_baud = 0
-        self._parser = TelegramParser((HOST_ADDRESS,))
+        self._parser = TelegramParser((HOST_ADDRESS,), controls=False)  # see _transact
         self._events: Deque[Union[Telegram, Control]] = deque()
         self._scans: Deque[Scan] = deque(maxlen=int(max_queued_scans))
         self._scan_times: Deque[float] = deque(maxlen=76)
@@ -1151,8 +1156,12 @@ class LMS200:
         for attempt in range(tries):
             self._drain_events()
             self._port.write(telegram)
-            got = self._await_ack(time.monotonic() + self.ack_timeout_s + len(telegram) * 10.0 /
-                                  max(self._line_baud, 1))
+            self._parser.controls = True  # an ACK / NAK is due now, and only now
+            try:
+                got = self._await_ack(time.monotonic() + self.ack_timeout_s + len(telegram) * 10.0 /
+                                      max(self._line_baud, 1))
+            finally:
+                self._parser.controls = False
             if got is None:
                 continue
             if not got:
