@@ -15,6 +15,7 @@ import sys
 import time
 from contextlib import ExitStack
 
+import numpy as np
 import pytest
 
 from ptinav.cli import main
@@ -24,6 +25,7 @@ from ptinav.emulators import LMS200Emulator, P3DXEmulator, VG700Emulator
 from ptinav.emulators.world import EmulatedRobot, FaultPlan
 from ptinav.nav.robot import open_devices
 from ptinav.sim import scenario_from_dict
+from ptinav.sim.robot import rotation_from_euler
 
 #: Flat ground; the goal 2.8 m straight ahead.
 FLAT = {"name": "flat", "description": "flat ground, goal 2.8 m ahead",
@@ -109,6 +111,21 @@ def test_the_emulated_robot_turns_and_drives_to_the_goal(tmp_path):
     assert len(rows) == m["cycles"] == m["latency_s"]["count"] > 50
     assert m["latency_s"]["median"] > 0 and m["period_s"]["count"] == m["cycles"] - 1
     assert m["faults"]["scan_watchdog"] == m["faults"]["gyro_watchdog"] == m["faults"]["encoder_watchdog"] == 0
+    # the map it drove by (frame n), placed in the world with frame n's true pose, lies on
+    # the simulated ground
+    cells = np.load(tmp_path / "out" / "map.npz")
+    cs = float(cells["cell_size"])
+    assert cells["i"].size > 1000 and cs == cfg.navigation_params().map.cell_size_m
+    assert np.all(cells["frame_origin"] == 0.0)
+    o = world.frame.origin
+    nav = np.column_stack([(cells["i"] + 0.5) * cs, (cells["j"] + 0.5) * cs, cells["elevation"]])
+    xyz = nav @ rotation_from_euler(o.roll, o.pitch, o.yaw).T + np.array([o.x, o.y, o.z])
+    ground = world.terrain.heights_at(xyz[:, 0], xyz[:, 1])
+    inside = np.isfinite(ground)  # (cells at the world's edge reach past it)
+    assert inside.mean() > 0.95
+    err = xyz[inside, 2] - ground[inside]
+    print("map error median / p95 [m]", np.median(err), np.percentile(np.abs(err), 95))
+    assert abs(np.median(err)) < 0.02 and np.percentile(np.abs(err), 95) < 0.05
 
 
 def test_with_bit_flips_a_laser_stall_and_a_port_reopen_it_still_reaches_the_goal(tmp_path):

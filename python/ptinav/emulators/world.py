@@ -198,7 +198,12 @@ class EmulatedRobot:
         self._faults_done = {"on": False, "stall": False, "reopen": False}
         self._robot_event_logged = False
         self._publish(self.robot.true_pose, self.robot.v, self.robot.omega, None)
-        self._rates = np.zeros(3)
+        # the gyro's rotation integral [rad] (sum of rate × sample period) at the end of the
+        # last simulation step, the rate then, and what the gyro emulator has reported
+        self._gyro_integral = np.zeros(3)
+        self._gyro_integral_t: Optional[float] = None
+        self._gyro_rate = np.zeros(3)
+        self._gyro_reported: Optional[tuple] = None
         self._scan = (np.full(LMS_N_BEAMS, np.nan), np.zeros(LMS_N_BEAMS, dtype=np.uint8))
 
         d = Path(port_dir)
@@ -299,8 +304,30 @@ class EmulatedRobot:
             return self._scan
 
     def _rates_source(self):
+        """The mean body rate since the previous call (the gyro emulator's last packet).
+
+        The simulated gyro samples at its own rate on simulated time; the VG700 emulator
+        sends at 100 Hz of wall time. Handing it the latest sample would count some samples
+        twice and drop others, and on rough ground, where the rate changes every step, the
+        integrated attitude would walk by a degree within seconds (maps tilted, curbs
+        misjudged). So each packet carries the increase of the rotation integral since the
+        packet before, divided by the time between them; the integral is extrapolated
+        with the last rate (at most one step) to the moment of the call, and since every
+        packet starts where the previous one ended, the reported rotation adds up to the
+        simulated one."""
+        now = time.monotonic()
         with self._lock:
-            return self._rates
+            if self._gyro_integral_t is None:
+                return self._gyro_rate.copy()
+            ahead = min(max(now - self._gyro_integral_t, 0.0), MAX_STEP_S)
+            integral = self._gyro_integral + self._gyro_rate * ahead
+            rate = self._gyro_rate.copy()
+            if self._gyro_reported is not None:
+                t_prev, i_prev = self._gyro_reported
+                if now > t_prev:
+                    rate = (integral - i_prev) / (now - t_prev)
+            self._gyro_reported = (now, integral)
+            return rate
 
     def _state_source(self) -> P3DXState:
         with self._lock:
@@ -364,7 +391,10 @@ class EmulatedRobot:
             self._publish(step.pose, step.v, step.omega, (ranges, scan.reflectivity))
             if step.gyro.t.size:
                 with self._lock:
-                    self._rates = step.gyro.rates[-1].copy()
+                    self._gyro_integral = self._gyro_integral + \
+                        step.gyro.rates.sum(axis=0) / self.robot.params.gyro_rate_hz
+                    self._gyro_integral_t = now
+                    self._gyro_rate = step.gyro.rates[-1].copy()
             nav = self.frame.to_nav(step.pose)
             with self._lock:
                 self.log.states.append((now, step.t, nav.x, nav.y, nav.z, nav.yaw, step.v, step.omega))
