@@ -16,7 +16,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ptinav.core import NavigationCycle, NavigationParams, Pose, reference
-from ptinav.core.polar_histogram import PolarHistogramParams
 
 
 @dataclass

@@ -6,6 +6,9 @@ value never reaches the compiled core.
 
 from __future__ import annotations
 
+import math
+import numbers
+
 import numpy as np
 
 
@@ -45,3 +48,42 @@ def positive(name: str, value: float) -> float:
     if not np.isfinite(v) or v <= 0.0:
         raise ValueError(f"{name}: must be a finite number > 0, got {value!r}")
     return v
+
+
+def number(name: str, value, minimum: float = -math.inf, strict: bool = False, unit: str = "") -> float:
+    """``value`` as a finite float, at least ``minimum`` (above it if ``strict``); ``unit``
+    (e.g. "seconds") only words the message. Booleans are not numbers."""
+    of = f" of {unit}" if unit else ""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name}: must be a number{of}, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v) or v < minimum or (strict and v == minimum):
+        bound = "" if minimum == -math.inf else f" {'>' if strict else '>='} {minimum:g}"
+        raise ValueError(f"{name}: must be a finite number{bound}{of}, got {value!r}")
+    return v
+
+
+def real(name: str, value) -> float:
+    """Any real number, NaN and infinities included (booleans are not numbers)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name}: must be a number, got {value!r}")
+    return float(value)
+
+
+def integer(name: str, value, lo: int, hi: int) -> int:
+    """``value`` as an int in ``lo … hi`` (booleans are not integers)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name}: must be an integer, got {value!r}")
+    v = int(value)
+    if not lo <= v <= hi:
+        raise ValueError(f"{name}: must be in {lo} … {hi}, got {v}")
+    return v
+
+
+def params_or_default(name: str, value, cls):
+    """``value`` if it is a ``cls``, ``cls()`` if it is None, else an error naming both."""
+    if value is None:
+        return cls()
+    if not isinstance(value, cls):
+        raise ValueError(f"{name}: expected {cls.__name__}, got {type(value).__name__}")
+    return value

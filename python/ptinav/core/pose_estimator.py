@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ptinav import _core
-from ptinav.core._checks import float_array
+from ptinav.core._checks import float_array, number
 from ptinav.core.sensor_model import Pose
 
 #: Most samples kept per stream whatever ``history_s`` says (a stalled stream's bound).
@@ -25,14 +25,8 @@ MAX_HISTORY_SAMPLES = int(_core.POSE_HISTORY_MAX_SAMPLES)
 QUERY_STATUS = ("interpolated", "before", "after", "extrapolated")
 
 
-def _finite(name: str, value, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ValueError(f"{name}: must be a finite number of {unit}, got {value!r}")
-    return float(value)
-
-
 def _time(name: str, value) -> float:
-    return _finite(name, value, "seconds")
+    return number(name, value, unit="seconds")
 
 
 def _pose_of(p) -> Pose:
@@ -166,8 +160,8 @@ class PoseEstimator:
             Travel of the left and right wheels over the interval [m] (negative backwards).
         """
         self._require_started()
-        left = _finite("left_m", left_m, "metres")
-        right = _finite("right_m", right_m, "metres")
+        left = number("left_m", left_m, unit="metres")
+        right = number("right_m", right_m, unit="metres")
         self._est.add_encoders(_time("t", t), left, right)
 
     def add_encoder_samples(self, t, left_m, right_m) -> None:

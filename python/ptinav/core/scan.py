@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ptinav import _core
-from ptinav.core._checks import bool_array, float_array
+from ptinav.core._checks import bool_array, float_array, number, params_or_default
 
 #: Label of a return that lies in no line segment (SPEC §3).
 LABEL_ISOLATED = -1
@@ -55,9 +55,9 @@ class SegmenterParams:
     min_segment_points: int = 3
 
     def __post_init__(self) -> None:
-        _finite("SegmenterParams.range_sigma_m", self.range_sigma_m, minimum=0.0, strict=True)
-        _finite("SegmenterParams.process_sigma_m", self.process_sigma_m, minimum=0.0)
-        _finite("SegmenterParams.gate", self.gate, minimum=0.0, strict=True)
+        number("SegmenterParams.range_sigma_m", self.range_sigma_m, minimum=0.0, strict=True)
+        number("SegmenterParams.process_sigma_m", self.process_sigma_m, minimum=0.0)
+        number("SegmenterParams.gate", self.gate, minimum=0.0, strict=True)
         m = self.min_segment_points
         if isinstance(m, bool) or not isinstance(m, numbers.Integral) or m < 3:
             raise ValueError(f"SegmenterParams.min_segment_points: must be an integer >= 3, got {m!r}")
@@ -90,7 +90,7 @@ class MixedPixelParams:
     use_segment_mean: bool = True
 
     def __post_init__(self) -> None:
-        _finite("MixedPixelParams.reflectivity_threshold", self.reflectivity_threshold, minimum=0.0)
+        number("MixedPixelParams.reflectivity_threshold", self.reflectivity_threshold, minimum=0.0)
         if not isinstance(self.use_segment_mean, (bool, np.bool_)):
             raise ValueError(
                 f"MixedPixelParams.use_segment_mean: must be a bool, got {self.use_segment_mean!r}")
@@ -165,7 +165,7 @@ def segment_scan(ranges, valid, angular_step: float, params: SegmenterParams | N
     """
     r = _scan("ranges", ranges)
     v = bool_array("valid", valid, r.shape[0])
-    native = _params("params", params, SegmenterParams)._native(_angular_step(angular_step))
+    native = params_or_default("params", params, SegmenterParams)._native(_angular_step(angular_step))
     labels, _ = _core.segment_scan(r, v, native)
     return labels
 
@@ -196,7 +196,7 @@ def filter_mixed_pixels(ranges, reflectivity, valid, angular_step: float,
         True where the return is kept: valid, and not an isolated return that differs in
         reflectivity by more than the threshold from every neighbouring segment.
     """
-    params = _params("params", params, MixedPixelParams)
+    params = params_or_default("params", params, MixedPixelParams)
     return preprocess_scan(ranges, reflectivity, valid, angular_step,
                            segmenter=segmenter, mixed_pixel=params).keep
 
@@ -219,22 +219,12 @@ def preprocess_scan(ranges, reflectivity, valid, angular_step: float, *,
     n = r.shape[0]
     rho = float_array("reflectivity", reflectivity, ndim=1, shape=(n,), finite=True)
     v = bool_array("valid", valid, n)
-    seg = _params("segmenter", segmenter, SegmenterParams)._native(_angular_step(angular_step))
-    mp = _params("mixed_pixel", mixed_pixel, MixedPixelParams)
+    seg = params_or_default("segmenter", segmenter, SegmenterParams)._native(_angular_step(angular_step))
+    mp = params_or_default("mixed_pixel", mixed_pixel, MixedPixelParams)
     labels, keep, segments, isolated, removed, invalid = _core.preprocess_scan(
         r, v, rho, seg, mp._native())
     return ScanPreprocessing(labels=labels, keep=keep, segments=int(segments),
                              stats=MixedPixelStats(int(isolated), int(removed), int(invalid)))
-
-
-def _finite(name: str, value, minimum: float, strict: bool = False) -> None:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: must be a number, got {value!r}") from None
-    if not math.isfinite(v) or v < minimum or (strict and v == minimum):
-        relation = ">" if strict else ">="
-        raise ValueError(f"{name}: must be a finite number {relation} {minimum:g}, got {value!r}")
 
 
 def _scan(name: str, value) -> np.ndarray:
@@ -249,11 +239,3 @@ def _angular_step(value) -> float:
     if not (math.isfinite(step) and 0.0 < step < math.pi / 2):
         raise ValueError(f"angular_step: must lie in (0, pi/2) rad, got {value!r}")
     return step
-
-
-def _params(name: str, value, cls):
-    if value is None:
-        return cls()
-    if not isinstance(value, cls):
-        raise ValueError(f"{name}: expected {cls.__name__}, got {type(value).__name__}")
-    return value

@@ -15,37 +15,11 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from ptinav import _core
-from ptinav.core._checks import bool_array, float_array
+from ptinav.core._checks import bool_array, float_array, integer, number, real
 from ptinav.core.sensor_model import MountParams, Pose
 
 #: Largest |i| or |j| of a cell [cells] (2^30: 86 000 km at 8 cm).
 MAX_CELL_INDEX = 1 << 30
-
-
-def _integer(name: str, value, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"{name}: must be an integer, got {value!r}")
-    v = int(value)
-    if not lo <= v <= hi:
-        raise ValueError(f"{name}: must be in {lo} … {hi}, got {v}")
-    return v
-
-
-def _number(name: str, value, minimum: float, strict: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name}: must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v) or v < minimum or (strict and v == minimum):
-        sign = ">" if strict else ">="
-        raise ValueError(f"{name}: must be a finite number {sign} {minimum}, got {value!r}")
-    return v
-
-
-def _real(name: str, value) -> float:
-    """Any real number, NaN and infinities included."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name}: must be a number, got {value!r}")
-    return float(value)
 
 
 def _check_pose(name: str, pose) -> Pose:
@@ -94,17 +68,17 @@ class TerrainMapParams:
     filter_height_m: float = 0.05
 
     def __post_init__(self) -> None:
-        _number("TerrainMapParams.cell_size_m", self.cell_size_m, 0.0, strict=True)
-        _integer("TerrainMapParams.certainty_increment", self.certainty_increment, 1, 255)
-        _number("TerrainMapParams.range_error_m", self.range_error_m, 0.0)
-        n = _integer("TerrainMapParams.tile_size_cells", self.tile_size_cells, 1, 4096)
+        number("TerrainMapParams.cell_size_m", self.cell_size_m, 0.0, strict=True)
+        integer("TerrainMapParams.certainty_increment", self.certainty_increment, 1, 255)
+        number("TerrainMapParams.range_error_m", self.range_error_m, 0.0)
+        n = integer("TerrainMapParams.tile_size_cells", self.tile_size_cells, 1, 4096)
         if n & (n - 1):
             raise ValueError(f"TerrainMapParams.tile_size_cells: must be a power of two, got {n}")
         if not isinstance(self.filter_enabled, (bool, np.bool_)):
             raise ValueError(f"TerrainMapParams.filter_enabled: must be a bool, got {self.filter_enabled!r}")
-        _integer("TerrainMapParams.filter_min_neighbours", self.filter_min_neighbours, 1, 8)
-        _integer("TerrainMapParams.filter_certainty_margin", self.filter_certainty_margin, 0, 255)
-        _number("TerrainMapParams.filter_height_m", self.filter_height_m, 0.0)
+        integer("TerrainMapParams.filter_min_neighbours", self.filter_min_neighbours, 1, 8)
+        integer("TerrainMapParams.filter_certainty_margin", self.filter_certainty_margin, 0, 255)
+        number("TerrainMapParams.filter_height_m", self.filter_height_m, 0.0)
 
     def _native(self) -> _core._TerrainMapParams:
         p = _core._TerrainMapParams()
@@ -214,9 +188,9 @@ def motion_continuity_bound(range_m: float, bearing_rad: float, pose: Pose, prev
     _check_pose("pose", pose)
     _check_pose("previous_pose", previous_pose)
     return _core.motion_continuity_bound(pose._native(), previous_pose._native(), mount._native(),
-                                         _number("range_m", range_m, 0.0, strict=True),
-                                         _number("bearing_rad", bearing_rad, -math.inf),
-                                         _number("range_error_m", range_error_m, 0.0))
+                                         number("range_m", range_m, 0.0, strict=True),
+                                         number("bearing_rad", bearing_rad, -math.inf),
+                                         number("range_error_m", range_error_m, 0.0))
 
 
 class TerrainMap:
@@ -300,7 +274,7 @@ class TerrainMap:
         bool
             False if the point was not finite or beyond the index range (then ignored).
         """
-        args = [_real(name, v) for name, v in (("x", x), ("y", y), ("z", z), ("dz_max", dz_max))]
+        args = [real(name, v) for name, v in (("x", x), ("y", y), ("z", z), ("dz_max", dz_max))]
         return bool(self._map.register_point(*args))
 
     def filter_cells(self, cells) -> int:
@@ -327,8 +301,8 @@ class TerrainMap:
 
     def cell_of(self, x: float, y: float) -> tuple[int, int]:
         """Indices (i, j) of the cell holding the point (x, y) [m] (floor division)."""
-        xf = _number("x", x, -math.inf)
-        yf = _number("y", y, -math.inf)
+        xf = number("x", x, -math.inf)
+        yf = number("y", y, -math.inf)
         try:
             return self._map.cell_of(xf, yf)
         except IndexError:
@@ -373,7 +347,7 @@ class TerrainMap:
             Only with ``with_certainty=True``.
         """
         ci, cj = self._index("center_i", center_i), self._index("center_j", center_j)
-        n = _integer("size", size, 1, 65535)
+        n = integer("size", size, 1, 65535)
         if n % 2 == 0:
             raise ValueError(f"size: must be odd, got {n}")
         h, seen, c = self._map.extract_window(ci, cj, n)
@@ -424,4 +398,4 @@ class TerrainMap:
 
     @staticmethod
     def _index(name: str, value) -> int:
-        return _integer(name, value, -MAX_CELL_INDEX + 1, MAX_CELL_INDEX - 1)
+        return integer(name, value, -MAX_CELL_INDEX + 1, MAX_CELL_INDEX - 1)
