@@ -9,12 +9,16 @@ GIL) and writes the resulting command to the base, bounded by :class:`CommandLim
 Safety rules, checked every ≤ 10 ms:
 
 - no valid scan for ``scan_timeout_s`` (200 ms), no gyro sample for ``gyro_timeout_s``, or
-  no encoder packet for ``encoder_timeout_s``: v = ω = 0 is sent at once and no cycle runs
-  until every stream is live again (the base driver keeps sending PULSE); then the loop
-  collects K fresh scans and drives on;
-- Ctrl-C (SIGINT) or SIGTERM: v = ω = 0 at once, then the devices are closed (the P3-DX
-  driver sends STOP, ENCODER 0, CLOSE);
-- goal reached (the steering says so): v = ω = 0, devices closed, exit status 0.
+  no encoder packet for ``encoder_timeout_s``: an emergency stop (the base's
+  ``emergency_stop``, the P3-DX's E_STOP, which overrides its deceleration) is sent at
+  once and no cycle runs until every stream is live again (the base driver keeps sending
+  PULSE); then the loop collects K fresh scans and drives on;
+- a cycle that rejects its input: an emergency stop, the batch is dropped;
+- Ctrl-C (SIGINT), SIGTERM, the time limit or an exception while moving: an emergency
+  stop at once, then the devices are closed (the P3-DX driver sends STOP, ENCODER 0,
+  CLOSE);
+- goal reached (the steering says so): v = ω = 0 (a plain stop), devices closed, exit
+  status 0.
 
 The navigation frame is the robot's body frame at the task start (SPEC §1): the loop
 resets the cycle at pose 0 at its first instant, and the goal is given in that frame.

@@ -64,8 +64,8 @@ class RobotLimits:
 class WatchdogParams:
     """Silences that stop the robot (docs/robot.md, "Safety").
 
-    When any of these is exceeded the loop sends v = ω = 0 at once and runs no navigation
-    cycle until every stream is live again; the P3-DX driver keeps sending PULSE, so the
+    When any of these is exceeded the loop sends an emergency stop (the P3-DX's E_STOP) at
+    once and runs no navigation cycle until every stream is live again; the P3-DX driver keeps sending PULSE, so the
     robot stays connected and resumes as soon as data returns.
 
     Attributes
