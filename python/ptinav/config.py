@@ -198,6 +198,11 @@ class LmsSection(_Section):
     reflectivity: Literal["auto", "required", "off"] = Field(default="auto", description=(
         "Range + reflectivity output (0xC4): 'auto' falls back to ranges only if the model "
         "refuses, 'required' makes that an error, 'off' never asks."))
+    output_delay_s: Real = Field(default=0.0, ge=0.0, lt=1.0, description=(
+        "Time from the end of a sweep to the first byte of its telegram [s]; the driver "
+        "dates each scan from its arrival less this, the telegram's line time and half "
+        "the sweep (docs/devices.md, 'When a scan was taken'). 0 = output as the sweep "
+        "ends; measure it on your scanner."))
 
 
 class GyroSection(_Section):

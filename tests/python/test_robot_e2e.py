@@ -229,6 +229,24 @@ def test_the_configured_limits_reach_the_robot(tmp_path):
         assert laser.baudrate == 500000 and world.lms.baud == 500000
 
 
+def test_each_scan_is_dated_at_its_middle_value_as_the_emulated_sweep_ends(tmp_path):
+    scn = scenario_from_dict(FLAT)
+    with EmulatedRobot(scn, tmp_path / "ports", tcp_port=None) as world, ExitStack() as stack:
+        laser, gyro, robot = open_devices(world.robot_config(), stack)
+        scans = [laser.read_scan(0.5) for _ in range(60)]
+        steps = np.array([st[0] for st in world.log.states])
+    half_field = 0.5 * 180.0 / 360.0 / 75.0
+    line = 560 * 10.0 / 500000  # the 0xC4 telegram of the 180° variant
+    for s in scans:
+        assert s.t_monotonic - s.t_scan == pytest.approx(line + half_field, abs=1e-9)
+    # the sweep of each scan ended at the simulation step the LMS took for it; the driver's
+    # date misses that by the step's compute time and the pseudo-terminal's delay only
+    ends = np.array([s.t_scan + half_field for s in scans])
+    k = np.searchsorted(steps, ends) - 1
+    late = ends - steps[k]
+    assert np.all(k >= 0) and 0.0 <= np.median(late) < 0.006, np.median(late)
+
+
 def _config(tmp_path, **ports):
     cfg = Config().replace(**{k: {"port": v} for k, v in ports.items()})
     return cfg.save(tmp_path / "robot.toml")

@@ -801,6 +801,8 @@ class Scan:
     flags: np.ndarray
     telegram_index: Optional[int] = None
     status: int = STATUS_OK
+    t_scan: float = float("nan")
+    """When the middle value was measured [s] (:meth:`LMS200.scan_time`); NaN if unknown."""
 
 
 def scan_from_raw(raw: RawScan, t_monotonic: float, *, angle_deg: int = 180,
@@ -908,12 +910,17 @@ class LMS200:
         Scans kept for :meth:`read_scan`; older ones are dropped (counted).
     restore_baud_on_close : bool
         Switch the scanner back to 9600 baud in :meth:`close`.
+    output_delay_s : float
+        Time from the end of a sweep to the first byte of its telegram [s] (0: output
+        starts as the sweep ends, as the emulator does). The manuals give no figure;
+        measure it on the device (docs/devices.md, "When a scan was taken").
     """
 
     def __init__(self, port: str, *, baudrate: int = 500000, reflectivity: str = "auto",
                  variant: Tuple[int, int] = (180, 100), ack_timeout_s: float = 0.3,
                  retries: int = 3, baud_switch_settle_s: float = 0.25,
-                 max_queued_scans: int = 32, restore_baud_on_close: bool = True) -> None:
+                 max_queued_scans: int = 32, restore_baud_on_close: bool = True,
+                 output_delay_s: float = 0.0) -> None:
         if baudrate not in BAUD_CODES:
             raise ValueError(f"baudrate: the LMS 2xx supports {sorted(BAUD_CODES)}, got {baudrate}")
         if reflectivity not in ("auto", "required", "off"):
@@ -926,6 +933,8 @@ class LMS200:
             raise ValueError("retries: must be at least 1")
         if int(max_queued_scans) < 1:
             raise ValueError("max_queued_scans: must be at least 1")
+        if not (math.isfinite(output_delay_s) and 0.0 <= output_delay_s < 1.0):
+            raise ValueError(f"output_delay_s: must lie in [0, 1) s, got {output_delay_s!r}")
         self.port_name = port
         self.baudrate = int(baudrate)
         self.reflectivity_policy = reflectivity
@@ -934,6 +943,7 @@ class LMS200:
         self.retries = int(retries)
         self.baud_switch_settle_s = float(baud_switch_settle_s)
         self.restore_baud_on_close = bool(restore_baud_on_close)
+        self.output_delay_s = float(output_delay_s)
         self._port: Optional[TimedPort] = None
         self._line_baud = 0
         self._parser = TelegramParser((HOST_ADDRESS,), controls=False)  # see _transact
@@ -1231,6 +1241,18 @@ class LMS200:
                     if t - pend > stale:
                         self._events.extend(self._parser.expire())
 
+    def scan_time(self, t_last_byte: float, telegram_bytes: int) -> float:
+        """When the middle value of a scan was measured [s], from its telegram's arrival.
+
+        The mirror turns at 75 Hz (TL p. 19) and sweeps the variant's field, the middle
+        value half the field before the sweep ends; the telegram follows the sweep after
+        ``output_delay_s`` and takes ``telegram_bytes`` · 10 bits at the line rate. For
+        the 180° variant's 0xC4 telegram (560 bytes) at 500 kbaud: 3.3 + 11.2 ms before the last
+        byte."""
+        half_field_s = 0.5 * self.variant[0] / 360.0 / MIRROR_HZ
+        line_s = telegram_bytes * 10.0 / max(self._line_baud, 1)
+        return t_last_byte - line_s - self.output_delay_s - half_field_s
+
     def _take_scan(self, t: Telegram) -> None:
         try:
             raw = decode_b0(t.data, t.status) if t.command == REPLY_VALUES else decode_c4(t.data, t.status)
@@ -1241,6 +1263,8 @@ class LMS200:
         except ProtocolError:
             self._n_rejected += 1
             return
+        n_bytes = HEADER_LEN + len(t.payload) + CRC_LEN
+        scan = replace(scan, t_scan=self.scan_time(t.t_monotonic, n_bytes))
         if status_severity(t.status) >= 3:
             self._n_status_errors += 1
         if len(self._scans) == self._scans.maxlen:

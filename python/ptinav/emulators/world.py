@@ -1,14 +1,16 @@
 """A simulated robot behind the three emulated devices (``ptinav emulate``; docs/robot.md).
 
-One simulation thread owns the world: the :class:`ptinav.sim.Terrain`, the
-:class:`ptinav.sim.P3dxModel` and the :class:`ptinav.sim.Lms200Model`. Every scan period
-(13.3 ms) it advances the robot in real time with the last velocity command the P3-DX
-emulator passed on, casts one LMS 200 scan, and publishes the scan, the gyro's body rates
-and the robot state. The emulators run in threads of their own and read what was
-published last, under a lock:
+The world is the :class:`ptinav.sim.Terrain`, the :class:`ptinav.sim.P3dxModel` and the
+:class:`ptinav.sim.Lms200Model`. Each simulation step advances the robot in real time
+with the last velocity command the P3-DX emulator passed on, casts one LMS 200 scan whose
+180° sweep ends at the step's end, and publishes the scan, the gyro's body rates and the
+robot state. While the LMS streams, its emulator takes the steps itself, at each of its
+75 Hz ticks, so that every telegram starts as its sweep ends, as the device's do (the
+driver dates a scan from that: docs/devices.md); a simulation thread takes over whenever
+the LMS has not stepped for 1.5 scan periods (before streaming starts, during a stall,
+while its port is closed). The emulators read what was published last, under a lock:
 
-- the LMS 200 emulator (pseudo-terminal, booting at 9600 baud) streams the newest scan at
-  75 Hz;
+- the LMS 200 emulator (pseudo-terminal, booting at 9600 baud) streams at 75 Hz;
 - the VG700M emulator (pseudo-terminal, 38400 baud) sends the newest body rates at 100 Hz;
 - the P3-DX emulator (a pseudo-terminal, and optionally TCP, by default 127.0.0.1:8101)
   builds SIPs and encoder packets from the newest state and hands the commands it
@@ -38,7 +40,7 @@ from ptinav.emulators.gyro import VG700Emulator
 from ptinav.emulators.lms200 import LMS200Emulator
 from ptinav.emulators.p3dx import P3DXEmulator, P3DXState
 from ptinav.emulators.pty import FaultConfig
-from ptinav.sim.lidar import LMS_N_BEAMS, Lms200Model
+from ptinav.sim.lidar import LMS_N_BEAMS, Lms200Model, pose_between
 from ptinav.sim.robot import P3dxModel
 from ptinav.sim.scenario import Scenario
 from ptinav.sim.terrain import Terrain
@@ -190,6 +192,8 @@ class EmulatedRobot:
         self.frame = self.robot.nav_frame
         self.log = WorldLog()
         self._lock = threading.Lock()
+        self._step_lock = threading.Lock()  # one simulation step at a time (two threads step)
+        self._t_step = math.inf  # wall time the world has been simulated up to (set by start)
         self._stop = threading.Event()
         self._thread: Optional[threading.Thread] = None
         self._cmd = (0.0, 0.0)
@@ -209,7 +213,7 @@ class EmulatedRobot:
         d = Path(port_dir)
         d.mkdir(parents=True, exist_ok=True)
         self.port_dir = d
-        self.lms = LMS200Emulator(self._scan_source, symlink=d / "lms", supports_reflectivity=True)
+        self.lms = LMS200Emulator(self._scan_at_tick, symlink=d / "lms", supports_reflectivity=True)
         self.gyro = VG700Emulator(self._rates_source, symlink=d / "gyro")
         self.p3dx = P3DXEmulator(self._on_command, self._state_source, symlink=d / "robot",
                                  on_estop=self._on_estop)
@@ -243,6 +247,7 @@ class EmulatedRobot:
 
     def start(self) -> "EmulatedRobot":
         if self._thread is None:
+            self._t_step = time.monotonic()
             for emu in self.emulators:
                 emu.start()
             self._stop.clear()
@@ -366,27 +371,40 @@ class EmulatedRobot:
                 self._scan = scan
 
     def _run(self) -> None:
+        """The simulation thread: advances the world whenever the LMS has not done so for
+        1.5 scan periods (before it streams, during a stall, while its port is closed)."""
         period = self.lidar.params.scan_period_s
-        t_prev = time.monotonic()
-        t_next = t_prev + period
-        while not self._stop.is_set():
-            wait = t_next - time.monotonic()
-            if wait > 0 and self._stop.wait(wait):
-                break
+        while not self._stop.wait(period / 2.0):
             now = time.monotonic()
-            dt = min(now - t_prev, MAX_STEP_S)
-            t_prev = now
-            t_next += period
-            if now - t_next > period:  # fell behind: do not try to catch up
-                t_next = now + period
-            if dt <= 0.0:
-                continue
+            if now - self._t_step >= 1.5 * period:
+                self._advance(now)
+
+    def _scan_at_tick(self):
+        """The LMS emulator's scan source: advance the world to now and hand over the
+        sweep that has just ended, so the telegram starts as the sweep ends (as the
+        device's does), whatever the phase of the emulator's clock."""
+        self._advance(time.monotonic())
+        return self._scan_source()
+
+    def _advance(self, now: float) -> None:
+        """One simulation step up to wall time ``now``: the robot moves with the last
+        command (braking hard after an E_STOP), one scan is cast whose 180° sweep ends at
+        ``now``, and scan, gyro and robot state are published."""
+        with self._step_lock:
+            dt = min(now - self._t_step, MAX_STEP_S)
+            if dt <= 1e-4:
+                return
+            self._t_step = now
             with self._lock:
                 v_cmd, w_cmd = self._cmd
                 emergency = self._emergency
-            pose0, ts0 = self.robot.true_pose, self.robot.t
+            pose0 = self.robot.true_pose
             step = self.robot.step(v_cmd, w_cmd, dt, emergency=emergency)
-            scan = self.lidar.scan(pose0, ts0, pose_end=step.pose)
+            # the sweep: beam 0 fires 180 beam intervals (6.7 ms) before the step's end
+            sweep = (LMS_N_BEAMS - 1) * self.lidar.params.beam_interval_s
+            u = max(0.0, 1.0 - sweep / dt)
+            first = pose_between(pose0, step.pose, u)
+            scan = self.lidar.scan(first, step.t - min(sweep, dt), pose_end=step.pose)
             ranges = np.where(scan.valid, scan.ranges, np.nan)  # no echo: the device's code
             self._publish(step.pose, step.v, step.omega, (ranges, scan.reflectivity))
             if step.gyro.t.size:

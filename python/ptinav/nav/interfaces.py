@@ -12,6 +12,8 @@ the drivers provide it.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from typing import Any, Optional, Protocol, Tuple
 
@@ -65,19 +67,30 @@ class ScanSample:
     Attributes
     ----------
     t : float
-        Arrival of the scan's last byte [s].
+        When the scan was taken [s]: its middle value's measurement (the LMS driver's
+        ``t_scan``), or the arrival of its last byte for a driver that cannot tell; the
+        pose is interpolated at this time.
     ranges_m : numpy.ndarray, float64
         Ranges [m] (anything where not ``valid``).
     reflectivity : numpy.ndarray, float64
         Reflectivity [device units]; zeros when the scanner sends none.
     valid : numpy.ndarray, bool
         Device validity flags.
+    t_arrival : float
+        Arrival of the scan's last byte [s] (what the scan watchdog and the latency
+        count from); NaN: the same as ``t``.
     """
 
     t: float
     ranges_m: np.ndarray
     reflectivity: np.ndarray
     valid: np.ndarray
+    t_arrival: float = float("nan")
+
+    @property
+    def arrived(self) -> float:
+        """``t_arrival``, or ``t`` when it is not known."""
+        return self.t_arrival if self.t_arrival == self.t_arrival else self.t
 
     @property
     def usable(self) -> bool:
@@ -103,16 +116,18 @@ class EncoderSample:
 
 
 def scan_sample(scan: Any) -> Optional[ScanSample]:
-    """A :class:`ScanSample` from a driver's scan (``ptinav.devices.Scan`` or alike);
-    None if it has no timestamp."""
-    t = float(scan.t_monotonic)
-    if not np.isfinite(t):
+    """A :class:`ScanSample` from a driver's scan (``ptinav.devices.Scan`` or alike: its
+    ``t_scan`` when finite, else ``t_monotonic``); None if it has no timestamp."""
+    arrival = float(scan.t_monotonic)
+    if not np.isfinite(arrival):
         return None
+    t_scan = float(getattr(scan, "t_scan", math.nan))
+    t = t_scan if math.isfinite(t_scan) else arrival
     ranges = np.asarray(scan.ranges_m, dtype=np.float64)
     valid = np.asarray(scan.valid, dtype=bool) & np.isfinite(ranges)
     refl = scan.reflectivity
     reflectivity = np.zeros(ranges.shape) if refl is None else np.asarray(refl, dtype=np.float64)
-    return ScanSample(t, ranges, reflectivity, valid)
+    return ScanSample(t, ranges, reflectivity, valid, arrival)
 
 
 def rate_sample(sample: Any) -> Optional[RateSample]:

@@ -175,7 +175,8 @@ class NavigationLoop:
         self._batch: List[ScanSample] = []
         self._gyro: List[RateSample] = []
         self._enc: List[EncoderSample] = []
-        self._last = {s: -math.inf for s in STREAMS}
+        self._last = {s: -math.inf for s in STREAMS}  # newest sample time, for ordering
+        self._heard = {s: -math.inf for s in STREAMS}  # newest arrival, for the watchdogs
         self._faulted: frozenset = frozenset()
         self.trips = {s: 0 for s in STREAMS}
         self.events: list = []
@@ -199,7 +200,7 @@ class NavigationLoop:
     # -- inputs (any thread) ---------------------------------------------------------
     def push_scan(self, s: ScanSample) -> None:
         self._scans_in.append(s)
-        self.rates["scan"].tick(s.t)
+        self.rates["scan"].tick(s.arrived)
         self._wake.set()
 
     def push_gyro(self, s: RateSample) -> None:
@@ -222,7 +223,7 @@ class NavigationLoop:
         self.t_start = float(now)
         self.cycle.reset(Pose(), self.t_start, self.goal_xy)
         for s in STREAMS:
-            self._last[s] = self.t_start
+            self._last[s] = self._heard[s] = self.t_start
         self._send_stop(self.t_start)
 
     def step(self, now: float) -> Optional[str]:
@@ -236,7 +237,7 @@ class NavigationLoop:
         faults = frozenset(s for s, timeout in (("scan", self.watchdog.scan_timeout_s),
                                                 ("gyro", self.watchdog.gyro_timeout_s),
                                                 ("encoder", self.watchdog.encoder_timeout_s))
-                           if now - self._last[s] > timeout)
+                           if now - self._heard[s] > timeout)
         if faults:
             for s in faults - self._faulted:
                 self.trips[s] += 1
@@ -347,6 +348,7 @@ class NavigationLoop:
                 self.stale_samples += 1
             else:
                 self._last["scan"] = s.t
+                self._heard["scan"] = max(self._heard["scan"], s.arrived)
                 self._batch.append(s)
         for queue_in, pending, stream in ((self._gyro_in, self._gyro, "gyro"),
                                           (self._enc_in, self._enc, "encoder")):
@@ -356,7 +358,7 @@ class NavigationLoop:
                     self.stale_samples += 1
                     continue
                 pending.append(s)
-                self._last[stream] = s.t
+                self._last[stream] = self._heard[stream] = s.t
 
     def _run_cycle(self, scans: List[ScanSample]) -> bool:
         times = np.array([s.t for s in scans])
@@ -395,9 +397,10 @@ class NavigationLoop:
             v, w = self.limiter.limit(command.v_mps, command.omega_radps, now)
             self._send(v, w)
             t_write = self._clock()
-        self._last_latency_s = t_write - times[-1]
+        arrived = scans[-1].arrived  # latency: from the last scan's last byte
+        self._last_latency_s = t_write - arrived
         self.metrics.add_cycle(t_write - self.t_start, diag.pose, v, w, float(command.heading_rad),
-                               float(times[-1]), t_write, compute)
+                               arrived, t_write, compute)
         return bool(command.reached)
 
     def _send(self, v: float, w: float, emergency: bool = False) -> bool:

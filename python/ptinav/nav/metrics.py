@@ -71,7 +71,7 @@ class RunMetrics:
         v, omega, heading : float
             Command sent [m/s, rad/s] and chosen heading [rad].
         t_last_scan : float
-            ``t_monotonic`` of the cycle's last scan [s].
+            Arrival of the cycle's last scan's last byte [s].
         t_write : float
             ``time.monotonic()`` after the command write returned [s].
         compute_s : float

@@ -49,7 +49,8 @@ def open_devices(cfg, stack: ExitStack) -> Tuple[LMS200, CrossbowVG700, P3DX]:
                  pulse_period_s=cfg.robot.pulse_period_s)
     gyro = CrossbowVG700(cfg.gyro.port, rate_range_dps=cfg.gyro.rate_range_dps,
                          accel_range_g=cfg.gyro.accel_range_g, mode=cfg.gyro.mode)
-    laser = LMS200(cfg.lms.port, baudrate=cfg.lms.baud, reflectivity=cfg.lms.reflectivity)
+    laser = LMS200(cfg.lms.port, baudrate=cfg.lms.baud, reflectivity=cfg.lms.reflectivity,
+                   output_delay_s=float(cfg.lms.output_delay_s))
     for what, key, dev in (("robot (P3-DX)", "robot.port", robot), ("gyro (VG700M)", "gyro.port", gyro),
                            ("laser (LMS 200)", "lms.port", laser)):
         try:

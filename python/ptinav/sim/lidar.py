@@ -47,7 +47,7 @@ LMS_NO_ECHO_MM = 8191
 LMS_DAZZLE_MM = 8190
 
 
-def _between(a: Pose, b: Pose, u: float) -> Pose:
+def pose_between(a: Pose, b: Pose, u: float) -> Pose:
     """The pose a fraction u from a to b: linear, yaw along the shorter arc (as the caster)."""
     dyaw = (b.yaw - a.yaw + math.pi) % (2.0 * math.pi) - math.pi
     return Pose(a.x + u * (b.x - a.x), a.y + u * (b.y - a.y), a.z + u * (b.z - a.z),
@@ -300,7 +300,7 @@ class Lms200Model:
             # the last; beam i fires at t + i·Δt whether or not it is simulated, so the subset
             # is cast between the poses of its own first and last beams.
             lo, hi = self._cast
-            pose, end = _between(pose, end, lo / (LMS_N_BEAMS - 1)), _between(pose, end, hi / (LMS_N_BEAMS - 1))
+            pose, end = pose_between(pose, end, lo / (LMS_N_BEAMS - 1)), pose_between(pose, end, hi / (LMS_N_BEAMS - 1))
         first = pose._native()
         last = first if end is pose else end._native()
         rng_true, remission, echo, mixed, _gap = _core.sim_cast_scan(
