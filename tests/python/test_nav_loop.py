@@ -54,7 +54,8 @@ class FakeCycle:
             encoder_lr=None):
         i = len(self.calls)
         self.calls.append({"times": np.array(times), "gyro_t": gyro_t, "encoder_t": encoder_t,
-                           "encoder_lr": encoder_lr, "shape": np.shape(ranges)})
+                           "encoder_lr": encoder_lr, "shape": np.shape(ranges),
+                           "gyro_rates": gyro_rates})
         if self.fail_at is not None and i == self.fail_at:
             raise ValueError("gyro_t: not increasing")
         v, w = self.command(i)
@@ -417,41 +418,74 @@ class FakeLaser:
 
 
 class FakeGyro:
-    def __init__(self):
+    def __init__(self, rates=(0.0, 0.0, 0.0)):
         self.closes = 0
+        self.rates = np.array(rates, dtype=float)
 
     def open(self):
         pass
 
     def read(self, timeout_s):
         time.sleep(GYRO_DT)
-        return SimpleNamespace(t_monotonic=time.monotonic(), rates_radps=np.zeros(3))
+        return SimpleNamespace(t_monotonic=time.monotonic(), rates_radps=self.rates.copy())
 
     def close(self):
         self.closes += 1
 
 
 class FakeBase(RecordingBase):
+    """Its wheels turn (1 cm per encoder sample) except before ``still_until``."""
+
     def __init__(self):
         super().__init__(time.monotonic)
         self.lock = threading.Lock()
+        self.still_until = None
 
     def open(self):
         pass
 
     def read_encoders(self, timeout_s):
         time.sleep(min(timeout_s, ENC_DT))
-        return SimpleNamespace(t_monotonic=time.monotonic(), d_left_m=0.01, d_right_m=0.01)
+        d = 0.0 if self.still_until is not None and time.monotonic() < self.still_until else 0.01
+        return SimpleNamespace(t_monotonic=time.monotonic(), d_left_m=d, d_right_m=d)
 
     def set_velocity(self, v, w):
         with self.lock:
             return super().set_velocity(v, w)
 
 
-def threaded_loop(**kw):
-    laser, gyro, base = FakeLaser(), FakeGyro(), FakeBase()
+def threaded_loop(gyro_rates=(0.0, 0.0, 0.0), **kw):
+    kw.setdefault("loop", LoopParams(gyro_calibration_s=0.0))
+    laser, gyro, base = FakeLaser(), FakeGyro(gyro_rates), FakeBase()
     loop = NavigationLoop(laser, gyro, base, (5.0, 0.0), cycle=FakeCycle(), status=StatusLine(0), **kw)
     return loop, laser, gyro, base
+
+
+def test_the_gyro_bias_measured_at_standstill_is_taken_off_every_sample():
+    bias = (0.001, -0.002, 0.003)  # rad/s
+    loop, laser, gyro, base = threaded_loop(bias, loop=LoopParams(gyro_calibration_s=0.4, status_rate_hz=0))
+    base.still_until = time.monotonic() + 0.6
+    threading.Timer(1.4, loop.request_stop).start()
+    t_begin = time.monotonic()
+    result = loop.run()
+    cal = result.gyro_calibration
+    assert cal["used"] and not cal["robot_moved"] and cal["samples"] >= 30
+    assert cal["bias_radps"] == pytest.approx(bias, abs=1e-12)
+    assert cal["duration_s"] == pytest.approx(0.4, abs=0.05)
+    assert loop.t_start - t_begin >= 0.4  # the task started after the calibration
+    # nothing moved the robot meanwhile: its first command came after the start
+    assert all(t >= loop.t_start for t, v, w in base.commands if v or w)
+    calls = [c for c in loop.cycle.calls if c["gyro_rates"] is not None]
+    assert calls and all(np.allclose(c["gyro_rates"], 0.0, atol=1e-12) for c in calls)
+
+
+def test_a_robot_that_moves_during_the_gyro_calibration_keeps_a_zero_bias():
+    loop, laser, gyro, base = threaded_loop((0.01, 0.0, 0.0), loop=LoopParams(gyro_calibration_s=0.3,
+                                                                               status_rate_hz=0))
+    threading.Timer(0.8, loop.request_stop).start()
+    cal = loop.run().gyro_calibration
+    assert cal["robot_moved"] and not cal["used"] and cal["bias_radps"] == [0.0, 0.0, 0.0]
+    assert "the robot moved" in loop.last_error
 
 
 @pytest.mark.parametrize("sig, reason, code", [(signal.SIGTERM, "terminated", 143),
@@ -494,7 +528,8 @@ def test_a_laser_stall_stops_the_robot_until_scans_return():
 
 def test_a_lost_laser_port_is_reopened_and_driving_resumes():
     # reopening takes 0.35 s, longer than the scan watchdog
-    loop, laser, gyro, base = threaded_loop(loop=LoopParams(reconnect_delay_s=0.35, status_rate_hz=0))
+    loop, laser, gyro, base = threaded_loop(loop=LoopParams(reconnect_delay_s=0.35, status_rate_hz=0,
+                                                            gyro_calibration_s=0.0))
     laser.lose_at = time.monotonic() + 0.6
     threading.Timer(2.0, loop.request_stop).start()
     result = loop.run()

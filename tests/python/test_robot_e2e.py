@@ -111,6 +111,13 @@ def test_the_emulated_robot_turns_and_drives_to_the_goal(tmp_path):
     assert len(rows) == m["cycles"] == m["latency_s"]["count"] > 50
     assert m["latency_s"]["median"] > 0 and m["period_s"]["count"] == m["cycles"] - 1
     assert m["faults"]["scan_watchdog"] == m["faults"]["gyro_watchdog"] == m["faults"]["encoder_watchdog"] == 0
+    # the gyro bias measured at standstill before the task is the emulated gyro's own, to
+    # within its white noise averaged over the calibration (σ = density / √T per axis)
+    cal = m["gyro_calibration"]
+    assert cal["used"] and not cal["robot_moved"] and cal["samples"] > 400
+    rp = world.robot.params
+    sigma = rp.gyro_noise_density / math.sqrt(cal["duration_s"])
+    assert np.max(np.abs(np.array(cal["bias_radps"]) - world.robot.gyro_bias)) < 4 * sigma
     # the map it drove by (frame n), placed in the world with frame n's true pose, lies on
     # the simulated ground
     cells = np.load(tmp_path / "out" / "map.npz")

@@ -82,6 +82,9 @@ class LoopResult:
         Per-cycle latency, period and trajectory.
     devices : dict
         Reader and driver counters per device.
+    gyro_calibration : dict
+        The standstill gyro calibration before the task: ``duration_s``, ``samples``,
+        ``robot_moved``, ``used`` and ``bias_radps`` (x, y, z) (empty: none was made).
     """
 
     reason: str
@@ -94,6 +97,7 @@ class LoopResult:
     events: list
     metrics: RunMetrics
     devices: dict = field(default_factory=dict)
+    gyro_calibration: dict = field(default_factory=dict)
 
     @property
     def reached_goal(self) -> bool:
@@ -107,7 +111,8 @@ class LoopResult:
                 "distance_to_goal_m": self.distance_to_goal_m,
                 "final_pose": {"x": p.x, "y": p.y, "z": p.z, "roll": p.roll, "pitch": p.pitch,
                                "yaw": p.yaw},
-                "faults": self.faults, "events": self.events, "devices": self.devices}
+                "faults": self.faults, "events": self.events, "devices": self.devices,
+                "gyro_calibration": self.gyro_calibration}
 
 
 class NavigationLoop:
@@ -196,6 +201,9 @@ class NavigationLoop:
         self._last_cycle_s = math.nan
         self._last_latency_s = math.nan
         self._finished: Optional[str] = None
+        self.gyro_bias = np.zeros(3)  # subtracted from every gyro sample [rad/s]
+        self.gyro_calibration: dict = {}
+        self._t_calibration: Optional[float] = None
 
     # -- inputs (any thread) ---------------------------------------------------------
     def push_scan(self, s: ScanSample) -> None:
@@ -278,6 +286,7 @@ class NavigationLoop:
         reason = "stopped"
         try:
             self._start_readers()
+            self.calibrate_gyro()
             self.start(self._clock())
             while True:
                 r = self.step(self._clock())
@@ -293,6 +302,46 @@ class NavigationLoop:
             self._restore_signals()
         return self.result(reason)
 
+    def calibrate_gyro(self) -> None:
+        """Stand still for ``LoopParams.gyro_calibration_s`` and take the mean gyro rate as
+        the bias (the readers must be running). Samples of that time are used up; scans
+        are dropped. The estimate is not used if the encoders show motion (more than 1 mm
+        of either wheel) or no gyro sample came; a stop request ends the wait early."""
+        duration = self.loop_params.gyro_calibration_s
+        if duration <= 0.0:
+            return
+        t0 = self._clock()
+        self._t_calibration = t0
+        self._send_stop(t0)
+        rates, travel = [], np.zeros(2)
+        while self._stop_reason is None:
+            now = self._clock()
+            while self._gyro_in:
+                g = self._gyro_in.popleft()
+                if g.t > t0:
+                    rates.append(g.rates)
+            while self._enc_in:
+                e = self._enc_in.popleft()
+                if e.t > t0:
+                    travel += np.abs((e.d_left_m, e.d_right_m))
+            self._scans_in.clear()
+            if now - t0 >= duration:
+                break
+            if self.status.due(now):
+                self.status.show(now, self._status(now))
+            self._wake.wait(WAKE_PERIOD_S)
+            self._wake.clear()
+        moved = bool(np.any(travel > 1e-3))
+        used = bool(rates) and not moved
+        bias = np.mean(np.asarray(rates), axis=0) if used else np.zeros(3)
+        self.gyro_bias = bias
+        self.gyro_calibration = {"duration_s": self._clock() - t0, "samples": len(rates),
+                                 "robot_moved": moved, "used": used,
+                                 "bias_radps": [float(b) for b in bias]}
+        if not used:
+            self.last_error = ("gyro calibration: " + ("the robot moved" if moved else "no gyro sample")
+                               + "; the bias is taken as 0")
+
     def result(self, reason: str) -> LoopResult:
         now = self._clock()
         return LoopResult(
@@ -300,7 +349,7 @@ class NavigationLoop:
             distance_to_goal_m=self.distance_to_goal_m,
             duration_s=(now - self.t_start) if self.t_start is not None else 0.0,
             faults=self.fault_counters(), events=list(self.events), metrics=self.metrics,
-            devices=self.device_counters())
+            devices=self.device_counters(), gyro_calibration=dict(self.gyro_calibration))
 
     def fault_counters(self) -> dict:
         """Watchdog trips per stream, stops, resumptions and error counters."""
@@ -370,7 +419,7 @@ class NavigationLoop:
         kwargs = {}
         if gyro:
             kwargs["gyro_t"] = np.array([g.t for g in gyro])
-            kwargs["gyro_rates"] = np.array([g.rates for g in gyro])
+            kwargs["gyro_rates"] = np.array([g.rates for g in gyro]) - self.gyro_bias
         if enc:
             kwargs["encoder_t"] = np.array([e.t for e in enc])
             kwargs["encoder_lr"] = np.array([(e.d_left_m, e.d_right_m) for e in enc])
@@ -427,7 +476,10 @@ class NavigationLoop:
         self._send(0.0, 0.0, emergency)
 
     def _status(self, now: float) -> Status:
-        if self._faulted:
+        t0 = self.t_start if self.t_start is not None else self._t_calibration
+        if self.t_start is None:
+            state = "calibrating gyro"
+        elif self._faulted:
             state = "stopped: " + ",".join(sorted(self._faulted))
         elif self.cycles == 0:
             state = "waiting"
@@ -435,7 +487,7 @@ class NavigationLoop:
             state = "driving"
         link = _link_counters(self.laser) or {}
         return Status(
-            t=now - self.t_start, state=state,
+            t=now - t0, state=state,
             scan_hz=self.rates["scan"].rate_hz(now), gyro_hz=self.rates["gyro"].rate_hz(now),
             encoder_hz=self.rates["encoder"].rate_hz(now), cycle_ms=1e3 * self._last_cycle_s,
             latency_ms=1e3 * self._last_latency_s, x=self.pose.x, y=self.pose.y, yaw=self.pose.yaw,

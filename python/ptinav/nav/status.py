@@ -22,8 +22,9 @@ class Status:
     t : float
         Time since the task start [s].
     state : str
-        ``"driving"``, ``"waiting"`` (collecting the first scans), ``"stopped: <streams>"``
-        (a watchdog holds the robot), ``"reached"``.
+        ``"calibrating gyro"`` (standing still before the task), ``"driving"``,
+        ``"waiting"`` (collecting the first scans), ``"stopped: <streams>"`` (a watchdog
+        holds the robot), ``"reached"``.
     scan_hz, gyro_hz, encoder_hz : float
         Sample rates over the last second [Hz].
     cycle_ms : float
