@@ -259,6 +259,14 @@ class NavigationCycle:
         return {"i": np.asarray(i, dtype=np.int32), "j": np.asarray(j, dtype=np.int32),
                 "elevation": np.asarray(h, dtype=np.float64), "certainty": np.asarray(c, dtype=np.uint8)}
 
+    def save_map(self, path, frame_origin=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)) -> None:
+        """Write ``map.npz`` (docs/run-format.md): :meth:`map_cells`, ``cell_size`` [m] and
+        ``frame_origin`` (x, y, z, roll, pitch, yaw of frame n in the world; zero: the map
+        stays in frame n)."""
+        np.savez_compressed(path, cell_size=self.params.map.cell_size_m,
+                            frame_origin=np.asarray(frame_origin, dtype=np.float64).reshape(6),
+                            **self.map_cells())
+
     @property
     def map_memory_bytes(self) -> int:
         """Bytes held by the terrain map (grows with the area seen)."""

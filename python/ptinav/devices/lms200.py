@@ -807,7 +807,7 @@ class Scan:
 
 def scan_from_raw(raw: RawScan, t_monotonic: float, *, angle_deg: int = 180,
                   resolution_cdeg: int = 100, units_mm: bool = True,
-                  measuring_mode: int = 0) -> Scan:
+                  measuring_mode: int = 0, t_scan: float = float("nan")) -> Scan:
     """Convert a :class:`RawScan` into a :class:`Scan` for the given variant.
 
     Raises
@@ -833,7 +833,8 @@ def scan_from_raw(raw: RawScan, t_monotonic: float, *, angle_deg: int = 180,
         refl[raw.reflectivity_start - 1:raw.reflectivity_stop] = raw.reflectivity
     return Scan(t_monotonic=t_monotonic, ranges_m=ranges, valid=valid, reflectivity=refl,
                 bearings_rad=bearings(angle_deg, resolution_cdeg), codes=raw.codes,
-                flags=raw.flags, telegram_index=raw.telegram_index, status=raw.status)
+                flags=raw.flags, telegram_index=raw.telegram_index, status=raw.status,
+                t_scan=t_scan)
 
 
 def range_codes(ranges_m, *, units_mm: bool = True) -> np.ndarray:
@@ -1256,15 +1257,15 @@ class LMS200:
     def _take_scan(self, t: Telegram) -> None:
         try:
             raw = decode_b0(t.data, t.status) if t.command == REPLY_VALUES else decode_c4(t.data, t.status)
+            n_bytes = HEADER_LEN + len(t.payload) + CRC_LEN
             scan = scan_from_raw(raw, t.t_monotonic, angle_deg=self.variant[0],
                                  resolution_cdeg=self.variant[1],
                                  units_mm=bool(self.config.units) if self.config else True,
-                                 measuring_mode=self.config.measuring_mode if self.config else 0)
+                                 measuring_mode=self.config.measuring_mode if self.config else 0,
+                                 t_scan=self.scan_time(t.t_monotonic, n_bytes))
         except ProtocolError:
             self._n_rejected += 1
             return
-        n_bytes = HEADER_LEN + len(t.payload) + CRC_LEN
-        scan = replace(scan, t_scan=self.scan_time(t.t_monotonic, n_bytes))
         if status_severity(t.status) >= 3:
             self._n_status_errors += 1
         if len(self._scans) == self._scans.maxlen:

@@ -13,8 +13,6 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import Optional, Tuple
 
-import numpy as np
-
 from ptinav.devices.errors import DeviceError
 from ptinav.devices.gyro import CrossbowVG700
 from ptinav.devices.lms200 import LMS200
@@ -94,19 +92,8 @@ def run_on_robot(cfg, goal_xy: Tuple[float, float], out_dir: Optional[Path] = No
         result = loop.run()  # closes the devices (motors stopped first)
     if out_dir is not None:
         result.metrics.write(out_dir, extra=result.summary(loop.goal_xy))
-        write_map(loop.cycle, cfg.navigation_params().map.cell_size_m, out_dir)
+        loop.cycle.save_map(Path(out_dir) / "map.npz")  # in frame n: frame_origin zero
     return result
-
-
-def write_map(cycle, cell_size_m: float, out_dir) -> Path:
-    """``map.npz``: the navigator's terrain map at the end of the run, in the layout of a
-    simulated run's (docs/run-format.md); the frame is the navigation frame itself, so
-    ``frame_origin`` is zero."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "map.npz"
-    np.savez_compressed(path, cell_size=cell_size_m, frame_origin=np.zeros(6), **cycle.map_cells())
-    return path
 
 
 def describe(result: LoopResult) -> str:

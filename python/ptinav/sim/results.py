@@ -62,7 +62,5 @@ def save_run(result: SimResult, out_dir) -> Path:
         winning_valley=np.array([valley(r) for r in recs], dtype=np.int32).reshape(-1, 2),
         blocked=np.array([r.blocked for r in recs], dtype=bool))
     if result.cycle is not None:
-        cells = result.cycle.map_cells()
-        np.savez_compressed(out / "map.npz", cell_size=result.cycle.params.map.cell_size_m,
-                            frame_origin=np.array(_pose_row(result.frame_origin)), **cells)
+        result.cycle.save_map(out / "map.npz", _pose_row(result.frame_origin))
     return out

@@ -529,24 +529,22 @@ class _ObservedBase:
         self._inner, self._tap = inner, tap
 
     def __getattr__(self, name):
-        return getattr(self._inner, name)
+        attr = getattr(self._inner, name)  # a base without emergency_stop stays without
+        if name != "emergency_stop":
+            return attr
+
+        def emergency_stop() -> None:
+            attr()
+            self._publish(0.0, 0.0)
+        return emergency_stop
 
     def set_velocity(self, v_mps: float, omega_radps: float):
         sent = self._inner.set_velocity(v_mps, omega_radps)
-        try:
-            v, w = (sent if sent is not None else (v_mps, omega_radps))
-            self._tap.live.publish_command(self._tap.clock(), float(v), float(w))
-        except Exception:
-            self._tap.errors += 1
+        self._publish(*(sent if sent is not None else (v_mps, omega_radps)))
         return sent
 
-    def emergency_stop(self) -> None:
-        estop = getattr(self._inner, "emergency_stop", None)
-        if estop is None:  # what the loop does for such a base
-            self.set_velocity(0.0, 0.0)
-            return
-        estop()
+    def _publish(self, v: float, w: float) -> None:
         try:
-            self._tap.live.publish_command(self._tap.clock(), 0.0, 0.0)
+            self._tap.live.publish_command(self._tap.clock(), float(v), float(w))
         except Exception:
             self._tap.errors += 1
