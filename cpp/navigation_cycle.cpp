@@ -1,6 +1,7 @@
 #include "ptinav/navigation_cycle.hpp"
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -30,6 +31,7 @@ void validate(const NavigationParams& p) {
   validate(p.mixed_pixel);
   validate(p.traversability);
   validate(p.histogram);
+  validate(p.clearance);
   validate(p.steering);
   if (p.steering.sectors != p.histogram.sectors)
     fail("steering.sectors: must equal histogram.sectors");
@@ -40,6 +42,8 @@ NavigationCycle::NavigationCycle(const NavigationParams& params)
       pose_(params.pose),
       map_(params.map),
       histogram_(params.histogram, params.traversability),
+      clearance_(params.clearance, params.histogram.sectors, params.histogram.window_size,
+                 params.traversability.patch_half_size, params.map.cell_size_m),
       steering_(params.steering) {
   const ScanLayout& s = params_.scan;
   const int used = s.last_used_beam - s.first_used_beam + 1;
@@ -67,6 +71,14 @@ void NavigationCycle::reset(const Pose& start, double t_s, double goal_x_m, doub
   map_.set_filter_deferred(true);
   steering_.reset();
   set_goal(goal_x_m, goal_y_m);
+  const ClearanceParams& c = params_.clearance;
+  start_zone_.active = c.enabled && c.start_clear_length_m > 0.0;
+  start_zone_.x_m = start.x;
+  start_zone_.y_m = start.y;
+  start_zone_.yaw_rad = start.yaw;
+  start_zone_.length_m = c.start_clear_length_m;
+  start_zone_.behind_m = c.start_clear_half_width_m;
+  start_zone_.half_width_m = c.start_clear_half_width_m;
   started_ = true;
   have_previous_scan_ = false;
   have_previous_cycle_ = false;
@@ -154,14 +166,22 @@ CycleResult NavigationCycle::run(const Eigen::Ref<const Eigen::VectorXd>& scan_t
 
   // TI and PTI (Eqs. 15–20), then steering toward the goal.
   t0 = Clock::now();
-  histogram_.compute(elevation_, seen_u8_, params_.map.cell_size_m, h_);
+  const Eigen::Vector2d rgc = map_.cell_center(d.rgc_cell.i, d.rgc_cell.j);
+  const double goal_distance = std::hypot(goal_x_ - rgc.x(), goal_y_ - rgc.y());
+  // With the corridor check on, what lies beyond the goal takes no part in the PTI.
+  histogram_.compute(elevation_, seen_u8_, params_.map.cell_size_m, h_,
+                     params_.clearance.enabled ? goal_distance : std::numeric_limits<double>::infinity());
   d.histogram = h_;
+  clearance_.compute(elevation_, seen_u8_, histogram_.fitter(), min_seen_cells(params_.traversability),
+                     params_.traversability.conventional, rgc.x(), rgc.y(), goal_distance, start_zone_,
+                     d.clearance);
   d.histogram_s = seconds_since(t0);
   t0 = Clock::now();
   const double dt = have_previous_cycle_
                         ? d.t_s - previous_cycle_t_
                         : params_.scans_per_cycle * 13.3e-3;  // first cycle: nominal period
-  result.command = steering_.step(h_, d.pose, goal_x_, goal_y_, dt > 0.0 ? dt : 13.3e-3);
+  result.command = steering_.step(h_, d.pose, goal_x_, goal_y_, dt > 0.0 ? dt : 13.3e-3,
+                                  params_.clearance.enabled ? &d.clearance : nullptr);
   d.steering_s = seconds_since(t0);
   previous_cycle_t_ = d.t_s;
   have_previous_cycle_ = true;

@@ -83,6 +83,7 @@ PolarHistogram::PolarHistogram(const PolarHistogramParams& params, const Travers
   wsum_ = wsum;
   sum_.assign(n, 0.0);
   known_.assign(n, 0.0);
+  wcall_.assign(n, 0.0);
   // Per-cell heading tables: the cell's TI is evaluated at ρ_k of its sector (SPEC §7).
   std::vector<double> cos_k(n), sin_k(n);
   for (int k = 0; k < n; ++k) {
@@ -102,7 +103,7 @@ PolarHistogram::PolarHistogram(const PolarHistogramParams& params, const Travers
 double PolarHistogram::sector_heading_rad(int k) const { return k * (kTwoPi / params_.sectors); }
 
 void PolarHistogram::compute(const Eigen::Ref<const GridD>& elevation, const Eigen::Ref<const GridU8>& seen,
-                             double cell_size_m, Eigen::Ref<Eigen::VectorXd> h) {
+                             double cell_size_m, Eigen::Ref<Eigen::VectorXd> h, double max_distance_m) {
   const int ws = params_.window_size;
   const int g = static_cast<int>(elevation.rows());
   if (elevation.cols() != g) throw std::invalid_argument("PolarHistogram::compute: the grid must be square");
@@ -125,7 +126,8 @@ void PolarHistogram::compute(const Eigen::Ref<const GridD>& elevation, const Eig
   // Eq. 16 of every window cell at the heading ρ_k of its own sector (per-cell tables).
   evaluate_traversability(fitter_, cos_cell_.data(), sin_cell_.data(), ti_params_, ti_.data());
   ti_(ws / 2, ws / 2) = kNaN;  // the RGC itself is not part of the histogram
-  sum_sectors(ti_.data(), h, cell_size_m);
+  if (std::isnan(max_distance_m)) throw std::invalid_argument("PolarHistogram::compute: max_distance_m is NaN");
+  sum_sectors(ti_.data(), h, cell_size_m, max_distance_m / cell_size_m);
 }
 
 void PolarHistogram::accumulate(const Eigen::Ref<const GridD>& ti_window, double cell_size_m,
@@ -142,15 +144,20 @@ void PolarHistogram::accumulate(const Eigen::Ref<const GridD>& ti_window, double
   sum_sectors(ti.data(), h, cell_size_m);
 }
 
-void PolarHistogram::sum_sectors(const double* ti, Eigen::Ref<Eigen::VectorXd> h, double cell_size_m) const {
+void PolarHistogram::sum_sectors(const double* ti, Eigen::Ref<Eigen::VectorXd> h, double cell_size_m,
+                                 double max_distance_cells) const {
   const int n = params_.window_size * params_.window_size;
   const int* sec = sector_.data();
   const double* wgt = weight_.data();
   const double unknown = params_.unknown_ti;
   const double floor = params_.known_weight_floor;
   const int pool = params_.pool_sectors;
+  // A cell of weight d_max − d lies at d = d_max − weight; beyond max_distance_cells it
+  // takes no part, exactly as a cell outside S* (the weight sums below see it neither).
+  const bool truncated = max_distance_cells < dmax_cells_;
+  const double min_weight = truncated ? dmax_cells_ - max_distance_cells - 1e-9 : -1.0;
   h.setZero();
-  if (floor >= 1.0 && pool == 0) {
+  if (floor >= 1.0 && pool == 0 && !truncated) {
     for (int i = 0; i < n; ++i) {
       const int k = sec[i];
       if (k < 0) continue;  // the RGC
@@ -163,9 +170,14 @@ void PolarHistogram::sum_sectors(const double* ti, Eigen::Ref<Eigen::VectorXd> h
   // S_k (unknown cells count unknown_ti) and K_k (known cells only) per sector.
   std::fill(sum_.begin(), sum_.end(), 0.0);
   std::fill(known_.begin(), known_.end(), 0.0);
+  if (truncated) std::fill(wcall_.begin(), wcall_.end(), 0.0);
   for (int i = 0; i < n; ++i) {
     const int k = sec[i];
     if (k < 0) continue;
+    if (truncated) {
+      if (wgt[i] < min_weight) continue;
+      wcall_[k] += wgt[i];
+    }
     if (std::isnan(ti[i])) {
       sum_[k] += unknown * unknown * wgt[i];
     } else {
@@ -175,7 +187,10 @@ void PolarHistogram::sum_sectors(const double* ti, Eigen::Ref<Eigen::VectorXd> h
   }
   // Pool ±l sectors (weights l + 1 − |i|), divide by the known weight (at least f·W),
   // scale to W̄ (equalised: scale_ = W̄/W_k) or W_k (raw: scale_ = 1).
+  // Truncated (max_distance_cells): W_k is that of the cells taking part, and the sum
+  // reads as the mean τ² of those cells, scaled to the whole sector's weight as usual.
   const int ns = params_.sectors;
+  const std::vector<double>& wpart = truncated ? wcall_ : wsum_;
   for (int k = 0; k < ns; ++k) {
     double s = 0.0, kn = 0.0, w = 0.0;
     for (int i = -pool; i <= pool; ++i) {
@@ -183,7 +198,7 @@ void PolarHistogram::sum_sectors(const double* ti, Eigen::Ref<Eigen::VectorXd> h
       const double a = pool + 1 - std::abs(i);
       s += a * sum_[j];
       kn += a * known_[j];
-      w += a * wsum_[j];
+      w += a * wpart[j];
     }
     const double denom = std::max(kn, floor * w);
     h[k] = denom > 0.0 ? cell_size_m * scale_[k] * wsum_[k] * s / denom : 0.0;

@@ -137,7 +137,7 @@ void Steering::reset() {
 }
 
 SteeringCommand Steering::step(const Eigen::Ref<const Eigen::VectorXd>& h, const Pose& pose, double goal_x_m,
-                               double goal_y_m, double dt_s) {
+                               double goal_y_m, double dt_s, const ClearanceResult* clearance) {
   const SteeringParams& p = params_;
   const int n = p.sectors;
   if (h.size() != n) {
@@ -150,6 +150,10 @@ SteeringCommand Steering::step(const Eigen::Ref<const Eigen::VectorXd>& h, const
   if (!(dt_s > 0.0) || !finite(dt_s)) throw std::invalid_argument("Steering::step: dt_s must be finite and > 0");
   if (!finite(pose.x) || !finite(pose.y) || !finite(pose.yaw) || !finite(goal_x_m) || !finite(goal_y_m)) {
     throw std::invalid_argument("Steering::step: pose and goal must be finite");
+  }
+  if (clearance != nullptr &&
+      (clearance->blocked.size() != static_cast<std::size_t>(n) || clearance->free_m.size() != static_cast<std::size_t>(n))) {
+    throw std::invalid_argument("Steering::step: the corridor check has the wrong number of sectors");
   }
   const double xi = kTwoPi / n;
   const double yaw = wrap_2pi(pose.yaw);
@@ -174,6 +178,16 @@ SteeringCommand Steering::step(const Eigen::Ref<const Eigen::VectorXd>& h, const
       if (guard_[k] && !mask_[k]) {
         mask_[k] = 1;
         ++cmd.climb_guard_sectors;
+      }
+    }
+  }
+  // Corridor check (stage 6b): a sector whose straight corridor is too short joins the
+  // mask for this step; it has no state of its own, since it reads the map as it is.
+  if (clearance != nullptr) {
+    for (int k = 0; k < n; ++k) {
+      if (clearance->blocked[k] && !mask_[k]) {
+        mask_[k] = 1;
+        ++cmd.clearance_sectors;
       }
     }
   }
@@ -266,7 +280,14 @@ SteeringCommand Steering::step(const Eigen::Ref<const Eigen::VectorXd>& h, const
   if (pivot) v_des = 0.0;
   // Never along a blocked direction: with the yaw in a blocked sector the robot turns in
   // place toward the heading (VFH+ keeps the robot's motion out of blocked sectors).
-  if (mask_[sector_of_heading(yaw, n)]) v_des = 0.0;
+  const int yaw_sector = sector_of_heading(yaw, n);
+  if (mask_[yaw_sector]) v_des = 0.0;
+  // Never farther than the corridor check has found clear along the yaw: v ≤ √(2·a·d),
+  // so that braking at a_max stops the robot within d.
+  if (clearance != nullptr) {
+    cmd.free_distance_m = clearance->free_m[yaw_sector];
+    v_des = std::min(v_des, std::sqrt(2.0 * p.max_accel_mps2 * cmd.free_distance_m));
+  }
   if (p.slowdown_radius_m > 0.0) {
     v_des = std::min(v_des, p.max_speed_mps * cmd.distance_to_goal_m / p.slowdown_radius_m);
   }

@@ -31,6 +31,9 @@ py::dict diagnostics_to_dict(const CycleDiagnostics& g) {
   d["pose_clamped"] = g.pose_clamped;
   d["rgc_cell"] = py::make_tuple(g.rgc_cell.i, g.rgc_cell.j);
   d["histogram"] = Eigen::VectorXd(g.histogram);
+  d["clearance_free_m"] = g.clearance.free_m;
+  d["clearance_blocked"] = g.clearance.blocked;
+  d["clearance_reason"] = g.clearance.reason;
   d["preprocess_s"] = g.preprocess_s;
   d["register_s"] = g.register_s;
   d["window_s"] = g.window_s;
@@ -62,6 +65,7 @@ void define_navigation_cycle(py::module_& m) {
       .def_readwrite("map", &NavigationParams::map)
       .def_readwrite("traversability", &NavigationParams::traversability)
       .def_readwrite("histogram", &NavigationParams::histogram)
+      .def_readwrite("clearance", &NavigationParams::clearance)
       .def_readwrite("steering", &NavigationParams::steering)
       .def_readwrite("pose", &NavigationParams::pose);
 

@@ -71,7 +71,9 @@ void define_steering(py::module_& m) {
       .def_readonly("candidate_headings_rad", &SteeringCommand::candidate_headings_rad)
       .def_readonly("threshold_low", &SteeringCommand::threshold_low)
       .def_readonly("threshold_high", &SteeringCommand::threshold_high)
-      .def_readonly("climb_guard_sectors", &SteeringCommand::climb_guard_sectors);
+      .def_readonly("climb_guard_sectors", &SteeringCommand::climb_guard_sectors)
+      .def_readonly("clearance_sectors", &SteeringCommand::clearance_sectors)
+      .def_readonly("free_distance_m", &SteeringCommand::free_distance_m);
 
   py::class_<Steering>(m, "_Steering")
       .def(py::init<const SteeringParams&>(), py::arg("params"))

@@ -11,6 +11,7 @@ void define_sensor_model(pybind11::module_& m);
 void define_navigation_cycle(pybind11::module_& m);
 void define_traversability(pybind11::module_& m);
 void define_steering(pybind11::module_& m);
+void define_clearance(pybind11::module_& m);
 void define_terrain_map(pybind11::module_& m);
 void define_pose_estimator(pybind11::module_& m);
 void define_sim(pybind11::module_& m);

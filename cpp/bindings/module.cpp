@@ -12,6 +12,7 @@ PYBIND11_MODULE(_core, m) {
                             std::to_string(EIGEN_MINOR_VERSION);
   ptinav::bindings::define_sensor_model(m);
   ptinav::bindings::define_traversability(m);
+  ptinav::bindings::define_clearance(m);
   ptinav::bindings::define_steering(m);
   ptinav::bindings::define_terrain_map(m);
   ptinav::bindings::define_pose_estimator(m);

@@ -15,6 +15,7 @@
 
 #include <Eigen/Core>
 
+#include "ptinav/clearance.hpp"
 #include "ptinav/frames.hpp"
 #include "ptinav/mixed_pixel_filter.hpp"
 #include "ptinav/polar_histogram.hpp"
@@ -60,6 +61,7 @@ struct NavigationParams {
     p.known_weight_floor = 0.25;
     return p;
   }();
+  ClearanceParams clearance;
   SteeringParams steering;
   PoseEstimatorParams pose;
 };
@@ -83,11 +85,12 @@ struct CycleDiagnostics {
   int pose_clamped = 0;          ///< scans whose pose lay outside the odometry history
   CellIndex rgc_cell;            ///< map cell of the RGC (window centre)
   Eigen::VectorXd histogram;     ///< PTI h_k (Eq. 20) [TI²·m]
+  ClearanceResult clearance;     ///< the corridor check (stage 6b)
   // Wall time of each stage of this cycle (steady clock) [s].
   double preprocess_s = 0.0;     ///< segmentation + mixed-pixel filter, all scans
   double register_s = 0.0;       ///< pose interpolation + registration, all scans
   double window_s = 0.0;         ///< extraction of the local grid from the map
-  double histogram_s = 0.0;      ///< TI + PTI
+  double histogram_s = 0.0;      ///< TI + PTI + the corridor check
   double steering_s = 0.0;       ///< valleys, heading, v, ω
   double total_s = 0.0;          ///< the whole cycle
 };
@@ -107,7 +110,10 @@ class NavigationCycle {
   const NavigationParams& params() const { return params_; }
 
   /// Starts a task: the pose estimator at `start` at time `t_s`, an empty map, fresh
-  /// steering state, and the goal (x, y) in the navigation frame [m].
+  /// steering state, and the goal (x, y) in the navigation frame [m]. The blind zone
+  /// ahead of `start` (ClearanceParams::start_clear_length_m × 2·start_clear_half_width_m)
+  /// counts as clear while it stays unseen: the robot's start precondition
+  /// (docs/clearance.md).
   void reset(const Pose& start, double t_s, double goal_x_m, double goal_y_m);
 
   /// Moves the goal without touching the map [m].
@@ -154,6 +160,8 @@ class NavigationCycle {
   PoseEstimator pose_;
   TerrainMap map_;
   PolarHistogram histogram_;
+  Clearance clearance_;
+  ClearZone start_zone_;
   Steering steering_;
   double goal_x_ = 0.0;
   double goal_y_ = 0.0;

@@ -16,6 +16,7 @@
 /// an error.
 
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -77,9 +78,14 @@ class PolarHistogram {
   /// @param seen        nonzero where seen, same shape
   /// @param cell_size_m cell size [m]
   /// @param h           out: `sectors` values [TI²·m]
+  /// @param max_distance_m  cells farther than this from the RGC take no part (as if
+  ///                    outside S*): the navigator passes the distance to the goal, so
+  ///                    that what lies beyond the goal does not block the way to it
+  ///                    (docs/polar-histogram.md); default: none
   /// @throws std::invalid_argument on a wrong grid or output size
   void compute(const Eigen::Ref<const GridD>& elevation, const Eigen::Ref<const GridU8>& seen,
-               double cell_size_m, Eigen::Ref<Eigen::VectorXd> h);
+               double cell_size_m, Eigen::Ref<Eigen::VectorXd> h,
+               double max_distance_m = std::numeric_limits<double>::infinity());
 
   /// Eqs. 18–20 on given TIs: `ti_window` is ws×ws, each cell's TI already evaluated for
   /// its own sector's heading, NaN where unknown (counted as unknown_ti); the centre cell
@@ -121,8 +127,9 @@ class PolarHistogram {
   std::vector<double> cos_cell_, sin_cell_;  // cos ρ_k, sin ρ_k of every cell's sector
   std::vector<double> scale_;                // per-sector factor (equalize_sectors)
   std::vector<double> wsum_;                 // W_k in cells
-  mutable std::vector<double> sum_, known_;  // scratch: S_k and K_k of the last sum
-  void sum_sectors(const double* ti, Eigen::Ref<Eigen::VectorXd> h, double cell_size_m) const;
+  mutable std::vector<double> sum_, known_, wcall_;  // scratch: S_k, K_k and W_k of the last sum
+  void sum_sectors(const double* ti, Eigen::Ref<Eigen::VectorXd> h, double cell_size_m,
+                   double max_distance_cells = std::numeric_limits<double>::infinity()) const;
   PatchFitter fitter_;
   GridD ti_;
 };

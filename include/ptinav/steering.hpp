@@ -26,6 +26,7 @@
 
 #include <Eigen/Core>
 
+#include "ptinav/clearance.hpp"
 #include "ptinav/frames.hpp"
 
 namespace ptinav {
@@ -95,6 +96,8 @@ struct SteeringCommand {
   std::vector<Valley> valleys;    ///< all candidate valleys, in order of their start sector
   std::vector<std::uint8_t> blocked_sectors;  ///< binary histogram after hysteresis and the climb guard: 1 = blocked
   int climb_guard_sectors = 0;  ///< sectors the climb guard blocked (that the PTI left free)
+  int clearance_sectors = 0;    ///< sectors the corridor check blocked (that the PTI and the guard left free)
+  double free_distance_m = -1.0;  ///< the corridor check's free distance along the yaw (−1: no check) [m]
   std::vector<double> candidate_headings_rad;  ///< every candidate direction considered [rad]
   double threshold_low = 0.0;   ///< τ_low used [TI²·m]
   double threshold_high = 0.0;  ///< τ_high used [TI²·m]
@@ -127,9 +130,13 @@ class Steering {
   /// @param pose     robot pose (x, y, yaw are used)
   /// @param goal_x_m, goal_y_m  goal in the navigation frame [m]
   /// @param dt_s     time since the previous step (> 0) [s]
+  /// @param clearance  the corridor check of this step (stage 6b), or null: its blocked
+  ///                   sectors join the mask, and v is held to what stops the robot within
+  ///                   the free distance along its yaw, √(2·a_max·d)
   /// @throws std::invalid_argument on a wrong histogram or dt
   SteeringCommand step(const Eigen::Ref<const Eigen::VectorXd>& h, const Pose& pose,
-                       double goal_x_m, double goal_y_m, double dt_s);
+                       double goal_x_m, double goal_y_m, double dt_s,
+                       const ClearanceResult* clearance = nullptr);
 
   /// Forgets the hysteresis state, the previous heading and the previous command.
   void reset();

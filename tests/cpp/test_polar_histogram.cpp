@@ -343,3 +343,28 @@ TEST(PolarHistogram, PoolAndFloorParametersAreChecked) {
     EXPECT_THROW(PolarHistogram{p}, std::invalid_argument) << f;
   }
 }
+
+TEST(PolarHistogram, CellsBeyondTheGoalTakeNoPart) {
+  // A wall 1 m ahead (+x) of the RGC: with the goal 0.6 m ahead it is no part of the PTI,
+  // and sector 0 reads what flat ground reads; every other sector is untouched.
+  PolarHistogramParams p;
+  p.equalize_sectors = true;
+  p.pool_sectors = 1;
+  p.known_weight_floor = 0.25;
+  TraversabilityParams tp;
+  const int ws = p.window_size, g = ws + 2 * tp.patch_half_size, half = g / 2;
+  GridD flat = GridD::Zero(g, g), wall = GridD::Zero(g, g);
+  for (int r = 0; r < g; ++r)
+    for (int c = 0; c < g; ++c) wall(r, c) = (c - half) * kCell >= 1.0 ? 0.5 : 0.0;
+  const GridU8 seen = GridU8::Ones(g, g);
+  PolarHistogram ph(p, tp);
+  Eigen::VectorXd h_flat(p.sectors), h_wall(p.sectors), h_goal(p.sectors), h_flat_goal(p.sectors);
+  ph.compute(flat, seen, kCell, h_flat);
+  ph.compute(wall, seen, kCell, h_wall);
+  ph.compute(wall, seen, kCell, h_goal, 0.6);
+  ph.compute(flat, seen, kCell, h_flat_goal, 0.6);
+  EXPECT_GT(h_wall[0], 100.0 * (h_flat[0] + 1.0));
+  EXPECT_NEAR(h_goal[0], h_flat_goal[0], 1e-9);
+  EXPECT_NEAR(h_goal[36], h_wall[36], 1e-9 * (1.0 + h_wall[36]));  // behind the robot: no wall either way
+  EXPECT_THROW(ph.compute(wall, seen, kCell, h_goal, std::nan("")), std::invalid_argument);
+}

@@ -8,6 +8,7 @@ from ptinav import _core
 from ptinav.core.sensor_model import MountParams, Pose, height_partials, scan_to_points
 from ptinav.core.traversability import TraversabilityParams, fit_plane, roll_pitch_on_plane, slope_deg, traversability
 from ptinav.core.polar_histogram import PolarHistogram, PolarHistogramParams, polar_histogram
+from ptinav.core.clearance import ClearanceParams
 from ptinav.core.steering import Steering, SteeringCommand, SteeringParams, find_valleys
 from ptinav.core.terrain_map import (
     RegistrationStats,
@@ -59,6 +60,7 @@ __all__ = [
     "PolarHistogram",
     "PolarHistogramParams",
     "polar_histogram",
+    "ClearanceParams",
     "Steering",
     "SteeringCommand",
     "SteeringParams",

@@ -14,6 +14,7 @@ import numpy as np
 
 from ptinav import _core
 from ptinav.core._checks import float_array
+from ptinav.core.clearance import ClearanceParams
 from ptinav.core.polar_histogram import PolarHistogramParams
 from ptinav.core.pose_estimator import PoseEstimatorParams
 from ptinav.core.scan import MixedPixelParams, SegmenterParams
@@ -75,7 +76,7 @@ class NavigationParams:
     ti_mode : str
         ``"polar"`` (each cell's TI at its sector's heading, the paper's PTI) or
         ``"conventional"`` (the yaw-independent slope, for comparison).
-    scan, mount, segmenter, mixed_pixel, map, histogram, steering, pose
+    scan, mount, segmenter, mixed_pixel, map, histogram, clearance, steering, pose
         The stage parameter groups, each with its documented defaults. The TI parameters
         (Eqs. 15–16) are ``histogram.traversability``. The navigator's histogram has
         ``equalize_sectors`` on, ``pool_sectors = 1`` and ``known_weight_floor = 0.25``
@@ -94,6 +95,7 @@ class NavigationParams:
     histogram: PolarHistogramParams = field(
         default_factory=lambda: PolarHistogramParams(equalize_sectors=True, pool_sectors=1,
                                                      known_weight_floor=0.25))
+    clearance: ClearanceParams = field(default_factory=ClearanceParams)
     steering: SteeringParams = field(default_factory=SteeringParams)
     pose: PoseEstimatorParams = field(default_factory=PoseEstimatorParams)
 
@@ -113,6 +115,7 @@ class NavigationParams:
         p.map = self.map._native()
         p.traversability = self.histogram.traversability._native(self.ti_mode == "conventional")
         p.histogram = self.histogram._native()
+        p.clearance = self.clearance._native()
         p.steering = self.steering._native()
         p.pose = self.pose._native()
         return p
@@ -137,8 +140,12 @@ class CycleDiagnostics:
     rgc_cell : tuple of int
         Map cell (i, j) of the robot geometric centre.
     timings : dict
-        Wall time of ``preprocess``, ``register``, ``window``, ``histogram``,
-        ``steering`` and ``total`` [s].
+        Wall time of ``preprocess``, ``register``, ``window``, ``histogram`` (TI, PTI and
+        the corridor check), ``steering`` and ``total`` [s].
+    clearance : dict
+        The corridor check per sector (docs/clearance.md): ``free_m`` [m], ``blocked``
+        (bool) and ``reason`` (0 clear, 1 unseen, 2 slope, 3 step), numpy arrays of
+        ``sectors`` values.
     """
 
     t: float
@@ -147,6 +154,7 @@ class CycleDiagnostics:
     counts: dict
     rgc_cell: tuple
     timings: dict
+    clearance: dict = field(default_factory=dict)
 
 
 _COUNTS = ("scans", "returns_used", "returns_invalid", "returns_isolated", "mixed_pixels_removed",
@@ -296,4 +304,7 @@ def _diagnostics(d: dict) -> CycleDiagnostics:
     return CycleDiagnostics(
         t=d["t_s"], pose=Pose(*d["pose"]), histogram=np.asarray(d["histogram"]),
         counts={k: int(d[k]) for k in _COUNTS}, rgc_cell=tuple(d["rgc_cell"]),
-        timings={k: float(d[f"{k}_s"]) for k in _TIMINGS})
+        timings={k: float(d[f"{k}_s"]) for k in _TIMINGS},
+        clearance={"free_m": np.asarray(d["clearance_free_m"], dtype=np.float64),
+                   "blocked": np.asarray(d["clearance_blocked"], dtype=bool),
+                   "reason": np.asarray(d["clearance_reason"], dtype=np.int8)})

@@ -147,6 +147,10 @@ class SteeringCommand:
         τ_low and τ_high used [TI²·m].
     climb_guard_sectors : int
         Sectors the climb guard blocked that the PTI left free.
+    clearance_sectors : int
+        Sectors the corridor check blocked that the PTI and the climb guard left free.
+    free_distance_m : float
+        The corridor check's free distance along the yaw [m]; −1 without the check.
     """
 
     v_mps: float
@@ -166,6 +170,8 @@ class SteeringCommand:
     threshold_low: float
     threshold_high: float
     climb_guard_sectors: int = 0
+    clearance_sectors: int = 0
+    free_distance_m: float = -1.0
 
     @classmethod
     def _from_native(cls, c) -> "SteeringCommand":
@@ -178,7 +184,8 @@ class SteeringCommand:
             blocked_sectors=np.asarray(c.blocked_sectors, dtype=bool),
             candidate_headings_rad=np.asarray(c.candidate_headings_rad, dtype=np.float64),
             threshold_low=c.threshold_low, threshold_high=c.threshold_high,
-            climb_guard_sectors=int(c.climb_guard_sectors))
+            climb_guard_sectors=int(c.climb_guard_sectors),
+            clearance_sectors=int(c.clearance_sectors), free_distance_m=float(c.free_distance_m))
 
 
 class Steering:

@@ -94,6 +94,8 @@ class CycleRecord:
     blocked: bool
     counts: dict
     timings: dict
+    clearance: dict = field(default_factory=dict)   # the corridor check per sector (docs/clearance.md)
+    free_distance_m: float = -1.0                    # its free distance along the yaw [m]
 
 
 @dataclass
@@ -299,7 +301,8 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
                 histogram=diag.histogram, blocked_sectors=command.blocked_sectors,
                 valleys=command.valleys, winning_valley=command.winning_valley,
                 threshold_low=command.threshold_low, threshold_high=command.threshold_high,
-                blocked=command.blocked, counts=diag.counts, timings=diag.timings)
+                blocked=command.blocked, counts=diag.counts, timings=diag.timings,
+                clearance=diag.clearance, free_distance_m=command.free_distance_m)
             if keep_records:
                 records.append(rec)
             if on_cycle is not None:

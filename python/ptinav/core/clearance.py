@@ -1,0 +1,96 @@
+"""Stage 6b: the corridor check (docs/clearance.md).
+
+For each sector's direction the navigator walks the straight corridor the robot would
+drive and measures how far it is free: free of ground nobody has seen, of patches the
+robot could not stand on at that heading (roll or pitch beyond the grade limit, Eq. 15),
+and of steps under its wheels. A sector whose corridor is too short is blocked, and the
+speed along the robot's yaw is held to what stops it within the free distance. It runs
+inside :class:`ptinav.core.NavigationCycle`; its per-sector result is in the cycle's
+diagnostics (``CycleDiagnostics.clearance``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from ptinav import _core
+
+
+@dataclass(frozen=True)
+class ClearanceParams:
+    """Parameters of the corridor check (defaults: a P3-DX on 80 mm cells).
+
+    Attributes
+    ----------
+    enabled : bool
+        The corridor check, and the PTI window bounded at the goal (False: the paper's
+        method alone). Off by default until the world benchmark shows it at least as
+        successful: with it no generated world has yet ended unsafe, but fewer reach
+        the goal (docs/clearance.md).
+    lookahead_m : float
+        L_c: how far each corridor is examined [m] (1.5).
+    min_free_m : float
+        A sector whose corridor is free for less than this (or less than the distance to
+        the goal, when that is shorter) is blocked [m] (0.5).
+    safety_margin_m : float
+        d_s of VFH+: lateral margin on the path of the robot's centre; the TI patch
+        (2L+1 cells square) already envelopes the body [m] (0.08).
+    body_half_width_m : float
+        r: half the body's width; steps are looked for under the whole body plus d_s [m]
+        (0.19, the P3-DX's 0.381 m).
+    body_front_m : float
+        How far the body reaches ahead of the RGC [m] (0.19, the P3-DX's). Every cell
+        under the body (its width plus d_s) must have been seen before the front (plus
+        d_s) gets there: unseen is not free.
+    require_seen_under_body : bool
+        The fourth test: every cell under the body must have been seen before the body
+        gets there (False: the tilted scanner never sees the ground within about 3.2 m
+        of any pose it has held, so with it the robot can only drive on along ground it
+        saw from farther back, and stops before curbs it must follow; docs/clearance.md).
+    max_slope_deg : float
+        Steepest roll or pitch (at the corridor's heading) of a patch on the path [deg]
+        (14, the P3-DX's grade limit; the conventional TI mode uses the yaw-free slope).
+    max_roughness_mm2 : float
+        Roughest patch under the body: σ/N of Eq. 16, the residual its plane leaves
+        whatever its slope [mm²] (200: a step of about 5 cm through the patch; the map's
+        flat ground stays below 90, the crest of an 18° ramp reaches 290,
+        docs/clearance.md).
+    start_clear_length_m, start_clear_half_width_m : float
+        The start's blind zone: the tilted scanner can never see the ground between the
+        start pose and its scan line, so this rectangle ahead of the start pose (and
+        ``start_clear_half_width_m`` behind it) counts as clear while unseen; starting
+        the robot with clear ground there is its precondition [m] (3.5: the first scans
+        reach the map about 3.2 m ahead of the start pose; 0.4).
+    """
+
+    enabled: bool = False
+    lookahead_m: float = 1.5
+    min_free_m: float = 0.5
+    safety_margin_m: float = 0.08
+    body_half_width_m: float = 0.19
+    body_front_m: float = 0.19
+    require_seen_under_body: bool = False
+    max_slope_deg: float = 14.0
+    max_roughness_mm2: float = 200.0
+    start_clear_length_m: float = 3.5
+    start_clear_half_width_m: float = 0.4
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.type == "bool":
+                if not isinstance(v, bool):
+                    raise ValueError(f"ClearanceParams.{f.name}: must be true or false")
+            elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"ClearanceParams.{f.name}: must be a finite number")
+        try:
+            _core.validate_clearance_params(self._native())
+        except ValueError as exc:
+            raise ValueError(str(exc)) from None
+
+    def _native(self) -> _core._ClearanceParams:
+        p = _core._ClearanceParams()
+        for f in fields(self):
+            setattr(p, f.name, getattr(self, f.name))
+        return p
