@@ -17,12 +17,12 @@ from ptinav.benchmark.report import (PASS_RATE, SAVE_WORLDS, aggregate, is_failu
                                      summarize, verdict_of, write_report)
 from ptinav.benchmark.runner import (DEFAULT_SOURCE, OUTCOMES, ROW_COLUMNS, SAFE, TI_MODES, TIMING_COLUMNS,
                                      UNSAFE, BenchmarkError, BenchmarkRun, Task, WorldSource, build_world,
-                                     make_tasks, outcome_of, run_benchmark, run_seed_for, run_task,
+                                     execute, make_tasks, plan_benchmark, outcome_of, run_benchmark, run_seed_for, run_task,
                                      world_seeds)
 
 __all__ = [
     "DEFAULT_SOURCE", "OUTCOMES", "PASS_RATE", "ROW_COLUMNS", "SAFE", "SAVE_WORLDS", "TIMING_COLUMNS",
     "TI_MODES", "UNSAFE", "BenchmarkError", "BenchmarkRun", "Task", "WorldSource", "aggregate",
-    "build_world", "is_failure", "make_tasks", "markdown_table", "outcome_of", "run_benchmark",
+    "build_world", "execute", "is_failure", "make_tasks", "plan_benchmark", "markdown_table", "outcome_of", "run_benchmark",
     "run_seed_for", "run_task", "summarize", "verdict_of", "world_seeds", "write_report",
 ]

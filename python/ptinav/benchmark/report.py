@@ -253,13 +253,14 @@ def plot_rates(summary: dict, path: Path) -> Path:
             axes[0].annotate("n/a" if math.isnan(v) else f"{v:.0f}", (xi, 0 if math.isnan(v) else v),
                              ha="center", va="bottom", fontsize=7)
     axes[0].axhline(100.0 * PASS_RATE, color="k", lw=0.8, ls="--", label=f"{PASS_RATE * 100:.0f} %")
-    axes[0].set_ylim(0, 105)
+    axes[0].set_ylim(0, 118)
     axes[0].set_ylabel("reached / reachable [%]")
     axes[1].set_ylabel("unsafe runs [% of worlds]")
     axes[1].set_ylim(bottom=0)
     axes[1].set_xticks(x)
-    axes[1].set_xticklabels(groups, rotation=20)
-    axes[0].legend(fontsize=8, loc="lower right")
+    first = modes[0] if modes else None
+    axes[1].set_xticklabels([f"{g}\n({per[g][first]['n']} worlds)" if first else g for g in groups], fontsize=8)
+    axes[0].legend(fontsize=8, loc="upper center", ncol=len(modes) + 1, frameon=False)
     axes[0].set_title(f"ptinav benchmark: {summary['worlds']} worlds", fontsize=10)
     fig.tight_layout()
     fig.savefig(path)
@@ -355,6 +356,9 @@ def write_report(rows: Sequence[dict], trajectories: Sequence, out: Path, *, mak
     gallery = out / "gallery"
     worlds_dir = out / "worlds"
     gallery.mkdir(exist_ok=True)
+    # The directory holds one benchmark: images and worlds of an earlier one go.
+    for stale in list(gallery.glob("*.png")) + list(worlds_dir.glob("*.toml")):
+        stale.unlink()
     if save_worlds != "none":
         worlds_dir.mkdir(exist_ok=True)
 
@@ -367,10 +371,12 @@ def write_report(rows: Sequence[dict], trajectories: Sequence, out: Path, *, mak
     def world(i: int):
         r = rows[i]
         if r["index"] not in built:
+            from ptinav.sim.scenario import Scenario
+
             try:
                 _, scn = build_world(make_world, r["family"], r["world_seed"], time_scale)
-                built[r["index"]] = (scn, None)
-            except Exception:
+                built[r["index"]] = (scn, None) if isinstance(scn, Scenario) else None
+            except Exception:  # an error row's world: nothing to draw or save
                 built[r["index"]] = None
         return built[r["index"]]
 
@@ -398,7 +404,12 @@ def write_report(rows: Sequence[dict], trajectories: Sequence, out: Path, *, mak
                 terrain = Terrain.from_scenario(scn)
                 built[r["index"]] = (scn, terrain)
             png = gallery / gallery_name(r)
-            plot_failure(r, trajectories[i], scn, terrain, png)
+            try:
+                plot_failure(r, trajectories[i], scn, terrain, png)
+            except Exception as exc:  # one world that cannot be drawn costs its image only
+                png = None
+                if log is not None:
+                    log(f"gallery: {gallery_name(r)} not drawn ({type(exc).__name__}: {exc})")
         # Keep at most one world's terrain in memory: rows of a world are adjacent.
         for k in [k for k in built if k != r["index"] and built[k] is not None]:
             built[k] = (built[k][0], None)

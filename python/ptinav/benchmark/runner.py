@@ -299,7 +299,7 @@ def run_dask(tasks: Sequence[Task], address: str, on_result: Optional[Callable[[
         results: list = [None] * len(tasks)
         futures = client.map(run_task, list(tasks), pure=False)
         where = {f.key: t for f, t in zip(futures, tasks)}
-        for fut in as_completed(futures):
+        for fut in as_completed(futures, loop=client.loop):
             t = where[fut.key]
             try:
                 res = fut.result()
@@ -343,46 +343,21 @@ def resolve_families(requested: Optional[Sequence[str]], known: Sequence[str]) -
     return fams
 
 
-def run_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[str]] = None,
-                  ti_modes: Sequence[str] = ("polar",), jobs: Optional[int] = None,
-                  dask: Optional[str] = None, source: str = DEFAULT_SOURCE,
-                  make_world: Optional[Callable] = None, time_scale: float = 1.0,
-                  on_result: Optional[Callable[[dict], None]] = None,
-                  dask_timeout_s: float = 10.0) -> BenchmarkRun:
-    """Run ``n`` worlds in every TI mode of ``ti_modes``.
-
-    Parameters
-    ----------
-    n : int
-        Number of worlds (≥ 1).
-    root_seed : int
-        Root of every world seed (module docstring).
-    families : sequence of str, optional
-        Families, round robin (default: all of the source's ``FAMILIES``).
-    ti_modes : sequence of {"polar", "conventional"}
-    jobs : int, optional
-        Local worker processes (default: the CPUs available; 1: in this process).
-    dask : str, optional
-        Address of a Dask scheduler (``tcp://HOST:PORT``) to run on instead.
-    source : str
-        Module of the world families (:class:`WorldSource`); ignored with ``make_world``.
-    make_world : callable, optional
-        ``make_world(family, seed)`` to use instead of the source module; picklable
-        (module-level) unless ``jobs == 1``. ``families`` is then required.
-    time_scale : float
-        Multiplies every world's time limit (> 0; 1 for the benchmark proper).
-    on_result : callable, optional
-        Called with each task's result as it completes (progress bars).
-    """
+def plan_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[str]] = None,
+                   ti_modes: Sequence[str] = ("polar",), jobs: Optional[int] = None,
+                   dask: Optional[str] = None, source: str = DEFAULT_SOURCE,
+                   make_world: Optional[Callable] = None, time_scale: float = 1.0) -> list:
+    """Check the arguments of :func:`run_benchmark` (BenchmarkError, one line) and return
+    its tasks; runs nothing."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise BenchmarkError(f"--n: must be an integer ≥ 1, got {n!r}")
+        raise BenchmarkError(f"--n: must be an integer >= 1, got {n!r}")
     modes = tuple(ti_modes)
     if not modes or any(m not in TI_MODES for m in modes) or len(set(modes)) != len(modes):
         raise BenchmarkError(f"--ti: must be polar, conventional or both, got {', '.join(modes) or 'nothing'}")
     if dask is not None and jobs is not None:
         raise BenchmarkError("--jobs and --dask exclude each other")
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1):
-        raise BenchmarkError(f"--jobs: must be an integer ≥ 1, got {jobs!r}")
+        raise BenchmarkError(f"--jobs: must be an integer >= 1, got {jobs!r}")
     if not (isinstance(time_scale, (int, float)) and math.isfinite(time_scale) and time_scale > 0):
         raise BenchmarkError(f"--time-scale: must be a number > 0, got {time_scale!r}")
     if dask is not None:
@@ -395,14 +370,19 @@ def run_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[str
         if families is None:
             raise BenchmarkError("families: required with a custom make_world")
         fams = resolve_families(families, tuple(families))
-    tasks = make_tasks(n, root_seed, fams, modes, make_world, float(time_scale))
+    return make_tasks(n, root_seed, fams, modes, make_world, float(time_scale))
+
+
+def execute(tasks: Sequence[Task], *, jobs: Optional[int] = None, dask: Optional[str] = None,
+            on_result: Optional[Callable[[dict], None]] = None, dask_timeout_s: float = 10.0) -> BenchmarkRun:
+    """Run planned tasks: on the Dask scheduler ``dask``, else in ``jobs`` local processes
+    (default: the CPUs available; 1: in this process)."""
     wall0 = time.perf_counter()
     if dask is not None:
         results = run_dask(tasks, dask, on_result, dask_timeout_s)
         execution = {"mode": "dask", "scheduler": dask}
     else:
-        jobs = default_jobs() if jobs is None else int(jobs)
-        jobs = min(jobs, len(tasks))
+        jobs = min(default_jobs() if jobs is None else int(jobs), max(len(tasks), 1))
         if jobs == 1:
             results = run_serial(tasks, on_result)
             execution = {"mode": "serial", "jobs": 1}
@@ -410,5 +390,45 @@ def run_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[str
             results = run_pool(tasks, jobs, on_result)
             execution = {"mode": "pool", "jobs": jobs}
     wall = time.perf_counter() - wall0
-    return BenchmarkRun(tasks=tasks, rows=[r["row"] for r in results],
+    return BenchmarkRun(tasks=list(tasks), rows=[r["row"] for r in results],
                         trajectories=[r["trajectory"] for r in results], wall_s=wall, execution=execution)
+
+
+def run_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[str]] = None,
+                  ti_modes: Sequence[str] = ("polar",), jobs: Optional[int] = None,
+                  dask: Optional[str] = None, source: str = DEFAULT_SOURCE,
+                  make_world: Optional[Callable] = None, time_scale: float = 1.0,
+                  on_result: Optional[Callable[[dict], None]] = None,
+                  dask_timeout_s: float = 10.0) -> BenchmarkRun:
+    """Run ``n`` worlds in every TI mode of ``ti_modes``; rows in task order.
+
+    Parameters
+    ----------
+    n : int
+        Number of worlds (>= 1).
+    root_seed : int
+        Root of every world seed (module docstring).
+    families : sequence of str, optional
+        Families, round robin (default: all of the source's ``FAMILIES``).
+    ti_modes : sequence of {"polar", "conventional"}
+    jobs : int, optional
+        Local worker processes (default: the CPUs available; 1: in this process). The
+        pool spawns its workers: a script that calls this needs the
+        ``if __name__ == "__main__":`` guard.
+    dask : str, optional
+        Address of a Dask scheduler (``tcp://HOST:PORT``) to run on instead.
+    source : str
+        Module of the world families (:class:`WorldSource`); ignored with ``make_world``.
+    make_world : callable, optional
+        ``make_world(family, seed)`` to use instead of the source module; picklable
+        (module-level) unless ``jobs == 1``. ``families`` is then required.
+    time_scale : float
+        Multiplies every world's time limit (> 0; 1 for the benchmark proper).
+    on_result : callable, optional
+        Called with each task's result as it completes (progress bars).
+    dask_timeout_s : float
+        How long to wait for the scheduler to answer.
+    """
+    tasks = plan_benchmark(n, root_seed=root_seed, families=families, ti_modes=ti_modes, jobs=jobs,
+                           dask=dask, source=source, make_world=make_world, time_scale=time_scale)
+    return execute(tasks, jobs=jobs, dask=dask, on_result=on_result, dask_timeout_s=dask_timeout_s)
