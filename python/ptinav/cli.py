@@ -387,6 +387,133 @@ def bench(
     typer.echo(json.dumps(record, indent=2) if json_out else format_table(record))
 
 
+@app.command(rich_help_panel="Simulation")
+def benchmark(
+    n: int = typer.Option(1000, "--n", help="Number of worlds (>= 1); every world runs once per TI mode."),
+    root_seed: int = typer.Option(0, "--root-seed", help="Root of every world seed (docs/benchmark.md)."),
+    families: Optional[str] = typer.Option(
+        None, "--families", metavar="A,B,...", help="Families to draw the worlds from, round robin (default: all)."),
+    ti: str = typer.Option("polar", "--ti", help="Traversability index: polar, conventional or both."),
+    jobs: Optional[int] = typer.Option(
+        None, "--jobs", help="Local worker processes (default: the CPUs available; 1: in this process)."),
+    dask: Optional[str] = typer.Option(
+        None, "--dask", metavar="tcp://HOST:PORT", help="Run the worlds on the Dask cluster of this scheduler instead."),
+    dask_timeout: float = typer.Option(10.0, "--dask-timeout", help="Seconds to wait for the Dask scheduler to answer."),
+    out: Path = typer.Option(Path("runs/benchmark"), "--out", help="Output directory (its results are replaced)."),
+    save_worlds: str = typer.Option(
+        "failures", "--save-worlds", help="Scenario TOMLs to write into OUT/worlds: failures, all or none."),
+    time_scale: float = typer.Option(
+        1.0, "--time-scale", help="Multiply every world's time limit (quick trials; 1 for the benchmark proper)."),
+    source: str = typer.Option(
+        "ptinav.sim.families", "--source", metavar="MODULE",
+        help="Module of the world families (FAMILIES and make_world(family, seed))."),
+    world: Optional[Tuple[str, int]] = typer.Option(
+        None, "--world", metavar="FAMILY SEED", help="Write this world as a scenario TOML and run nothing."),
+    write: Optional[Path] = typer.Option(None, "--write", metavar="FILE", help="Where --world writes (default: standard output)."),
+) -> None:
+    """Run the navigator over many generated worlds and judge it (docs/benchmark.md).
+
+    Writes results.csv, summary.json, table.md, rates.png, gallery/ (one
+    image per failure) and worlds/ (scenario TOMLs) into --out.
+
+    PASS: no unsafe run (collision, stall, tip-over), no error, >= 95 % of
+    the reachable worlds reached, every unreachable world stopped safely.
+    With --ti both the polar TI is judged, the conventional one compared.
+
+    Exit status: 0 PASS, 1 FAIL, 2 a usage error.
+    """
+    import shlex
+
+    from ptinav.benchmark import runner
+    from ptinav.benchmark.report import SAVE_WORLDS, write_report
+
+    try:
+        if world is not None:
+            _benchmark_write_world(source, world, write, time_scale)
+            return
+        if write is not None:
+            raise UserError("--write: only with --world FAMILY SEED")
+        modes = {"polar": ("polar",), "conventional": ("conventional",), "both": ("polar", "conventional")}
+        if ti not in modes:
+            raise UserError(f"--ti: must be polar, conventional or both, got {ti!r}")
+        if save_worlds not in SAVE_WORLDS:
+            raise UserError(f"--save-worlds: must be one of {', '.join(SAVE_WORLDS)}, got {save_worlds!r}")
+        if not (math.isfinite(dask_timeout) and dask_timeout > 0):
+            raise UserError("--dask-timeout: must be a number of seconds > 0")
+        fams = None if families is None else families.split(",")
+        tasks = runner.plan_benchmark(n, root_seed=root_seed, families=fams, ti_modes=modes[ti], jobs=jobs,
+                                      dask=dask, source=source, time_scale=time_scale)
+        if dask is not None:  # fail early, before any world is built
+            runner.connect_dask(dask, dask_timeout).close()
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(tasks), unit="run", desc="benchmark", disable=None,
+                   leave=False)
+        bad = {"unsafe": 0, "errors": 0}
+
+        def on_result(res) -> None:
+            o = res["row"]["outcome"]
+            bad["unsafe"] += o in runner.UNSAFE
+            bad["errors"] += o == runner.ERROR
+            bar.set_postfix(bad, refresh=False)
+            bar.update(1)
+
+        try:
+            run = runner.execute(tasks, jobs=jobs, dask=dask, on_result=on_result, dask_timeout_s=dask_timeout)
+        finally:
+            bar.close()
+    except runner.BenchmarkError as exc:
+        raise UserError(str(exc)) from None
+
+    fam_list = sorted({t.family for t in run.tasks}, key=[t.family for t in run.tasks].index)
+    cmd = ["ptinav", "benchmark", "--n", str(n), "--root-seed", str(root_seed), "--families", ",".join(fam_list),
+           "--ti", ti, "--out", str(out), "--save-worlds", save_worlds]
+    if time_scale != 1.0:
+        cmd += ["--time-scale", f"{time_scale:g}"]
+    if source != runner.DEFAULT_SOURCE:
+        cmd += ["--source", source]
+    meta = {"command": shlex.join(cmd), "root_seed": root_seed, "n": n, "source": source,
+            "time_scale": time_scale, "execution": run.execution, "wall_s": run.wall_s}
+    summary = write_report(run.rows, run.trajectories, out, make_world=run.tasks[0].make_world, meta=meta,
+                           save_worlds=save_worlds, time_scale=time_scale,
+                           source=source if source != runner.DEFAULT_SOURCE else None, log=typer.echo)
+    verdict = summary["verdict"]
+    for mode, v in verdict["by_ti"].items():
+        if mode != verdict["judged_ti"]:
+            typer.echo(f"  for comparison (not judged) {v['figures']}")
+    typer.echo(verdict["line"])
+    if not verdict["pass"]:
+        raise typer.Exit(1)
+
+
+def _benchmark_write_world(source: str, world: Tuple[str, int], write: Optional[Path], time_scale: float) -> None:
+    """``ptinav benchmark --world FAMILY SEED [--write FILE]``."""
+    from ptinav.benchmark import runner
+
+    if not (math.isfinite(time_scale) and time_scale > 0):
+        raise UserError(f"--time-scale: must be a number > 0, got {time_scale!r}")
+    family, seed = world
+    if seed < 0:
+        raise UserError(f"--world: the seed must be >= 0, got {seed}")
+    ws = runner.WorldSource(source)
+    runner.resolve_families([family], ws.families())
+    try:
+        w, scn = runner.build_world(ws.make_world, family, seed, time_scale)
+    except Exception as exc:
+        raise UserError(f"--world {family} {seed}: the world cannot be built ({runner._one_line(exc)})") from None
+    hint = (f"{family} world {seed} ({'reachable' if w.reachable else 'unreachable'}); run it: "
+            f"ptinav sim {write if write is not None else 'FILE.toml'} --seed {runner.run_seed_for(seed)} --ti polar")
+    if write is None:
+        typer.echo(scn.to_toml(), nl=False)
+    else:
+        try:
+            scn.save(write)
+        except OSError as exc:
+            raise UserError(f"--write: {write}: {exc.strerror or exc}") from None
+        typer.echo(f"wrote {write}")
+    typer.echo(hint, err=True)
+
+
 def main(argv: Optional[list[str]] = None) -> int:
     """Entry point of the ``ptinav`` console script; returns the exit status."""
     try:
