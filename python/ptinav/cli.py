@@ -474,7 +474,7 @@ def benchmark(
         cmd += ["--source", source]
     meta = {"command": shlex.join(cmd), "root_seed": root_seed, "n": n, "source": source,
             "time_scale": time_scale, "execution": run.execution, "wall_s": run.wall_s}
-    summary = write_report(run.rows, run.trajectories, out, make_world=run.tasks[0].make_world, meta=meta,
+    summary = write_report(run.rows, run.trajectories, out, scenarios=run.scenarios, meta=meta,
                            save_worlds=save_worlds, time_scale=time_scale,
                            source=source if source != runner.DEFAULT_SOURCE else None, log=typer.echo)
     verdict = summary["verdict"]

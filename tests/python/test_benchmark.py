@@ -37,6 +37,7 @@ def _same_run(a, b):
     assert len(a.trajectories) == len(b.trajectories)
     for ta, tb in zip(a.trajectories, b.trajectories):
         np.testing.assert_array_equal(ta, tb)
+    assert a.scenarios == b.scenarios
 
 
 @pytest.fixture(scope="module")
@@ -87,6 +88,8 @@ def test_rows_are_well_formed(serial_run):
         assert traj.dtype == np.float32 and traj.shape[1] == 2 and len(traj) > 10
         np.testing.assert_allclose(traj[0], world.scenario.start.xy, atol=1e-6)
         assert np.ptp(traj, axis=0).max() > 0.1                  # the robot moved
+    for scn, task in zip(serial_run.scenarios, serial_run.tasks):
+        assert scn == scaled_scenario(sample_worlds.make_world(task.family, task.world_seed).scenario, 0.5)
 
 
 def test_the_pool_gives_the_serial_rows(serial_run, pool_run):
@@ -117,7 +120,8 @@ def test_a_world_that_fails_to_build_or_run_is_an_error_row(tmp_path):
     assert first["event"].startswith("RuntimeError: no world for seed ") and "\n" not in first["event"]
     assert first["reachable"] is None and second["reachable"] is True
     assert second["event"].startswith("AttributeError")
-    summary = write_report(run.rows, run.trajectories, tmp_path, make_world=_broken)
+    assert run.scenarios == [None, None]
+    summary = write_report(run.rows, run.trajectories, tmp_path, scenarios=run.scenarios)
     assert summary["totals"]["polar"]["errors"] == 2
     assert summary["verdict"]["pass"] is False
     assert not list((tmp_path / "gallery").iterdir())

@@ -8,8 +8,7 @@ Typical use::
 
     run = run_benchmark(20, root_seed=0, ti_modes=("polar",), jobs=2,
                         source="ptinav.benchmark.sample_worlds")
-    summary = write_report(run.rows, run.trajectories, "runs/benchmark",
-                           make_world=run.tasks[0].make_world)
+    summary = write_report(run.rows, run.trajectories, "runs/benchmark", scenarios=run.scenarios)
     print(summary["verdict"]["line"])
 """
 

@@ -341,14 +341,18 @@ def rerun_command(row: dict, world_path: Optional[str], source: Optional[str] = 
             f"ptinav sim {name} {sim}")
 
 
-def write_report(rows: Sequence[dict], trajectories: Sequence, out: Path, *, make_world: Callable,
+def write_report(rows: Sequence[dict], trajectories: Sequence, out: Path, *,
+                 scenarios: Optional[Sequence] = None, make_world: Optional[Callable] = None,
                  meta: Optional[dict] = None, save_worlds: str = "failures", time_scale: float = 1.0,
                  source: Optional[str] = None, log: Optional[Callable[[str], None]] = None) -> dict:
     """Write every output into ``out``; returns the summary (also summary.json).
 
-    ``make_world`` rebuilds the worlds (in this process) for the gallery and worlds/.
-    ``source`` is named in the re-run commands when it is not the default one.
+    The gallery and worlds/ need each row's scenario: ``scenarios`` (as the tasks ran
+    them, :attr:`BenchmarkRun.scenarios`), or else ``make_world`` rebuilds them here with
+    ``time_scale``. ``source`` is named in the re-run commands when it is not the default.
     """
+    if scenarios is None and make_world is None:
+        raise ValueError("write_report: needs scenarios or make_world")
     if save_worlds not in SAVE_WORLDS:
         raise ValueError(f"save_worlds: must be one of {', '.join(SAVE_WORLDS)}")
     out = Path(out)
@@ -368,17 +372,22 @@ def write_report(rows: Sequence[dict], trajectories: Sequence, out: Path, *, mak
     built: dict = {}       # world index → (scenario, terrain) or None when it cannot be built
     world_files: dict = {}
 
+    from ptinav.sim.scenario import Scenario
+
     def world(i: int):
         r = rows[i]
-        if r["index"] not in built:
-            from ptinav.sim.scenario import Scenario
-
-            try:
-                _, scn = build_world(make_world, r["family"], r["world_seed"], time_scale)
-                built[r["index"]] = (scn, None) if isinstance(scn, Scenario) else None
-            except Exception:  # an error row's world: nothing to draw or save
-                built[r["index"]] = None
-        return built[r["index"]]
+        key = r["index"]
+        if built.get(key) is None:
+            scn = None
+            if scenarios is not None:
+                scn = scenarios[i]
+            elif key not in built:
+                try:
+                    _, scn = build_world(make_world, r["family"], r["world_seed"], time_scale)
+                except Exception:  # an error row's world: nothing to draw or save
+                    scn = None
+            built[key] = (scn, None) if isinstance(scn, Scenario) else None
+        return built[key]
 
     for i in needed:
         r = rows[i]

@@ -176,13 +176,16 @@ def _blank_row(task: Task) -> dict:
 
 
 def run_task(task: Task) -> dict:
-    """Run one task; never raises. Returns ``{"position", "row", "trajectory"}`` with
-    the row's columns (ROW_COLUMNS) and the true x, y of every cycle (float32, (N, 2))."""
+    """Run one task; never raises (except KeyboardInterrupt and the like). Returns
+    ``{"position", "row", "trajectory", "scenario"}``: the row's columns (ROW_COLUMNS),
+    the true x, y at the start and after every cycle (float32, (N, 2)), and the scenario
+    that ran (time limit scaled; None when the world could not be built)."""
     from ptinav.sim.run import run_simulation
 
     wall0, cpu0 = time.perf_counter(), time.thread_time()
     row = _blank_row(task)
     xy: list = []
+    scenario = None
     try:
         world, scenario = build_world(task.make_world, task.family, task.world_seed, task.time_scale)
         row["reachable"] = bool(world.reachable)
@@ -206,7 +209,10 @@ def run_task(task: Task) -> dict:
     row["wall_s"] = time.perf_counter() - wall0
     row["cpu_s"] = time.thread_time() - cpu0
     traj = np.asarray(xy, dtype=np.float32).reshape(-1, 2)
-    return {"position": task.position, "row": row, "trajectory": traj}
+    from ptinav.sim.scenario import Scenario
+
+    return {"position": task.position, "row": row, "trajectory": traj,
+            "scenario": scenario if isinstance(scenario, Scenario) else None}
 
 
 def _lost(task: Task, exc: BaseException) -> dict:
@@ -215,7 +221,8 @@ def _lost(task: Task, exc: BaseException) -> dict:
     row = _blank_row(task)
     row["outcome"] = ERROR
     row["event"] = "no result from the worker: " + _one_line(exc)
-    return {"position": task.position, "row": row, "trajectory": np.zeros((0, 2), np.float32)}
+    return {"position": task.position, "row": row, "trajectory": np.zeros((0, 2), np.float32),
+            "scenario": None}
 
 
 # -- execution ---------------------------------------------------------------------------
@@ -247,7 +254,9 @@ def run_pool(tasks: Sequence[Task], jobs: int, on_result: Optional[Callable[[dic
 
     results: list = [None] * len(tasks)
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as ex:
+    ex = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+    futures: dict = {}
+    try:
         futures = {ex.submit(run_task, t): t for t in tasks}
         for fut in as_completed(futures):
             t = futures[fut]
@@ -258,6 +267,14 @@ def run_pool(tasks: Sequence[Task], jobs: int, on_result: Optional[Callable[[dic
             results[t.position] = res
             if on_result is not None:
                 on_result(res)
+    except BaseException:  # Ctrl-C: drop the queued tasks instead of waiting for them
+        # Cancelled here, not only by shutdown(cancel_futures=True): the pool's manager
+        # thread skips that when the executor object is gone before it looks.
+        for fut in futures:
+            fut.cancel()
+        ex.shutdown(wait=False, cancel_futures=True)
+        raise
+    ex.shutdown(wait=True)
     return results
 
 
@@ -293,6 +310,7 @@ def run_dask(tasks: Sequence[Task], address: str, on_result: Optional[Callable[[
     """Run the tasks on the Dask cluster whose scheduler is at ``address``; results in
     task order. Workers need ptinav (same version) and the world source importable."""
     client = connect_dask(address, timeout_s)
+    futures: list = []
     try:
         from distributed import as_completed
 
@@ -310,6 +328,9 @@ def run_dask(tasks: Sequence[Task], address: str, on_result: Optional[Callable[[
                 on_result(res)
             fut.release()
         return results
+    except BaseException:  # Ctrl-C: the cluster drops the tasks not yet run
+        client.cancel(futures)
+        raise
     finally:
         client.close()
 
@@ -318,11 +339,12 @@ def run_dask(tasks: Sequence[Task], address: str, on_result: Optional[Callable[[
 
 @dataclass
 class BenchmarkRun:
-    """Rows (ROW_COLUMNS dicts) and trajectories in task order, and how they ran."""
+    """Rows (ROW_COLUMNS dicts), trajectories and scenarios in task order, and how they ran."""
 
     tasks: list
     rows: list
     trajectories: list
+    scenarios: list        # the scenario each task ran (None where it could not be built)
     wall_s: float
     execution: dict
 
@@ -391,7 +413,8 @@ def execute(tasks: Sequence[Task], *, jobs: Optional[int] = None, dask: Optional
             execution = {"mode": "pool", "jobs": jobs}
     wall = time.perf_counter() - wall0
     return BenchmarkRun(tasks=list(tasks), rows=[r["row"] for r in results],
-                        trajectories=[r["trajectory"] for r in results], wall_s=wall, execution=execution)
+                        trajectories=[r["trajectory"] for r in results],
+                        scenarios=[r["scenario"] for r in results], wall_s=wall, execution=execution)
 
 
 def run_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[str]] = None,
