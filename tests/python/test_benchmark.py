@@ -25,7 +25,9 @@ from ptinav.benchmark.runner import scaled_scenario
 from ptinav.sim import load_scenario
 
 SAMPLE = "ptinav.benchmark.sample_worlds"
-SMALL = dict(root_seed=11, families=("flat", "curb"), ti_modes=("polar",), source=SAMPLE, time_scale=0.5)
+# The slower world first: in the pool it tends to finish last, and the rows must still
+# come back in task order.
+SMALL = dict(root_seed=11, families=("curb", "flat"), ti_modes=("polar",), source=SAMPLE, time_scale=0.5)
 
 
 def _without_timing(rows):
@@ -77,7 +79,7 @@ def test_tasks_round_robin_over_families_and_share_the_run_seed_between_ti_modes
 
 def test_rows_are_well_formed(serial_run):
     rows = serial_run.rows
-    assert [(r["index"], r["family"], r["ti"]) for r in rows] == [(0, "flat", "polar"), (1, "curb", "polar")]
+    assert [(r["index"], r["family"], r["ti"]) for r in rows] == [(0, "curb", "polar"), (1, "flat", "polar")]
     for r in rows:
         assert tuple(r) == ROW_COLUMNS
         assert r["outcome"] != "error", r["event"]
@@ -98,7 +100,7 @@ def test_the_pool_gives_the_serial_rows(serial_run, pool_run):
 
 
 def test_dask_cluster_gives_the_pool_rows(pool_run):
-    distributed = pytest.importorskip("distributed")
+    import distributed  # the 'test' extra installs it: this test runs, never skips
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         run = run_benchmark(2, dask=cluster.scheduler_address, **SMALL)
@@ -144,7 +146,7 @@ def test_outputs_are_written_and_well_formed(serial_run, tmp_path):
         assert tuple(reader.fieldnames) == ROW_COLUMNS
         csv_rows = list(reader)
     assert [r["outcome"] for r in csv_rows] == ["collided", rows[1]["outcome"]]
-    assert csv_rows[0]["reachable"] == "true" and csv_rows[1]["reachable"] == "false"
+    assert csv_rows[0]["reachable"] == "false" and csv_rows[1]["reachable"] == "true"
     assert int(csv_rows[1]["world_seed"]) == rows[1]["world_seed"]
 
     on_disk = json.loads((tmp_path / "summary.json").read_text())
@@ -152,7 +154,7 @@ def test_outputs_are_written_and_well_formed(serial_run, tmp_path):
                 "sim_per_cpu", "criteria", "totals", "by_family", "verdict", "failures"):
         assert key in on_disk, key
     assert on_disk["totals"]["polar"]["unsafe"]["collided"] == 1
-    assert on_disk["by_family"]["flat"]["polar"]["n"] == 1
+    assert on_disk["by_family"]["flat"]["polar"]["n"] == on_disk["by_family"]["curb"]["polar"]["n"] == 1
     assert on_disk["verdict"]["pass"] is False and "1 unsafe" in on_disk["verdict"]["line"]
     assert summary["verdict"] == on_disk["verdict"]
 
@@ -162,7 +164,7 @@ def test_outputs_are_written_and_well_formed(serial_run, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(list((tmp_path / "gallery").glob("*.png"))) == sum(map(is_failure, rows))
     world_file = tmp_path / fail["world_file"]
-    ran = scaled_scenario(sample_worlds.make_world("flat", rows[0]["world_seed"]).scenario, 0.5)
+    ran = scaled_scenario(sample_worlds.make_world("curb", rows[0]["world_seed"]).scenario, 0.5)
     assert load_scenario(world_file) == ran
     assert fail["rerun"] == f"ptinav sim {world_file} --seed {rows[0]['run_seed']} --ti polar"
 
@@ -279,7 +281,6 @@ def test_usage_errors_are_one_line_and_exit_2(args, needle, capsys, tmp_path):
 
 
 def test_a_scheduler_that_does_not_answer_is_a_usage_error(capsys, tmp_path):
-    pytest.importorskip("distributed")
     code = cli.main(["benchmark", "--source", SAMPLE, "--n", "1", "--dask", f"tcp://127.0.0.1:{_free_port()}",
                      "--dask-timeout", "1", "--out", str(tmp_path)])
     err = capsys.readouterr().err.strip()
@@ -288,13 +289,13 @@ def test_a_scheduler_that_does_not_answer_is_a_usage_error(capsys, tmp_path):
 
 def test_cli_runs_writes_and_its_rows_rerun_with_ptinav_sim(serial_run, capsys, tmp_path):
     out = tmp_path / "bench"
-    code = cli.main(["benchmark", "--n", "2", "--root-seed", "11", "--families", "flat,curb", "--jobs", "1",
+    code = cli.main(["benchmark", "--n", "2", "--root-seed", "11", "--families", "curb,flat", "--jobs", "1",
                      "--time-scale", "0.5", "--source", SAMPLE, "--save-worlds", "all", "--out", str(out)])
     stdout = capsys.readouterr().out.strip().splitlines()
     summary = json.loads((out / "summary.json").read_text())
     assert code == (0 if summary["verdict"]["pass"] else 1)
     assert stdout[-1] == summary["verdict"]["line"]
-    assert summary["command"].startswith("ptinav benchmark --n 2 --root-seed 11 --families flat,curb")
+    assert summary["command"].startswith("ptinav benchmark --n 2 --root-seed 11 --families curb,flat")
     with open(out / "results.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert [(int(r["world_seed"]), r["outcome"]) for r in rows] == \
