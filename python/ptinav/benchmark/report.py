@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from pathlib import Path
 from typing import Callable, Iterable, Optional, Sequence
 
@@ -321,12 +322,17 @@ def plot_failure(row: dict, traj, scenario, terrain, path: Path) -> Path:
     return path
 
 
+def _safe(name: str) -> str:
+    """A family name fit for a file name (anything but letters, digits, '.', '_', '-' → '_')."""
+    return re.sub(r"[^A-Za-z0-9._-]", "_", str(name)) or "_"
+
+
 def world_file_name(family: str, world_seed: int) -> str:
-    return f"{family}-{world_seed}.toml"
+    return f"{_safe(family)}-{world_seed}.toml"
 
 
 def gallery_name(row: dict) -> str:
-    return f"{row['index']:04d}-{row['family']}-{row['world_seed']}-{row['ti']}.png"
+    return f"{row['index']:04d}-{_safe(row['family'])}-{row['world_seed']}-{row['ti']}.png"
 
 
 def rerun_command(row: dict, world_path: Optional[str], source: Optional[str] = None,
