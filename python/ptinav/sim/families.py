@@ -132,9 +132,18 @@ def _hits(zone: np.ndarray, center, size, yaw_deg: float = 0.0, pad: float = 0.0
     return bool(np.any((np.abs(u) <= 0.5 * size[0] + pad) & (np.abs(v) <= 0.5 * size[1] + pad)))
 
 
-def _walls(sx: float, sy: float, rng: np.random.Generator, t: float = 0.3) -> List[Box]:
-    """Buildings along the four edges of the world (op "set", applied last)."""
-    hs = rng.uniform(1.0, 3.0, size=4)
+def _walls(sx: float, sy: float, rng: np.random.Generator, feats=(), t: float = 0.3) -> List[Box]:
+    """Buildings along the four edges of the world (op "set", applied last), 1–3 m above
+    the highest ground of ``feats``."""
+    top = 0.0
+    for f in feats:
+        if f.op == "add":
+            continue
+        if isinstance(f, Box):
+            top = max(top, f.height)
+        elif isinstance(f, Ramp):
+            top = max(top, f.base + f.rise, f.base)
+    hs = top + rng.uniform(1.0, 3.0, size=4)
     return [
         Box(center=(_r(sx / 2), _r(t / 2)), size=(_r(sx), t), height=_r(hs[0], 2), op="set", reflectivity=WALL),
         Box(center=(_r(sx / 2), _r(sy - t / 2)), size=(_r(sx), t), height=_r(hs[1], 2), op="set", reflectivity=WALL),
@@ -268,7 +277,7 @@ def _ramp_family(rng: np.random.Generator, kind: str) -> _Layout:
             feats.append(Box(center=(_r(cx), _r(cy)), size=(_r(a), _r(b)), height=_r(rng.uniform(0.25, 0.6)),
                              yaw_deg=_r(yawb, 1), reflectivity=_r(rng.uniform(0.3, 0.7), 2)))
             placed += 1
-        feats.extend(_walls(sx, sy, rng))
+        feats.extend(_walls(sx, sy, rng, feats))
         # Side of the line S → G the ramp lies on (positive cross product: left).
         cross = (xg - xs) * (curb_y - ys) - (yg - ys) * (xr - xs)
         where = "left" if cross > 0 else "right"
@@ -373,7 +382,7 @@ def _clutter(rng) -> _Layout:
                              yaw_deg=_r(math.degrees(yaw), 1), op="add", reflectivity=0.7))
             placed += 1
         row = f", a wall-to-wall bollard row ({placed}) with {pitch - tb:.2f} m gaps at {t:.1f} m"
-    feats.extend(_walls(sx, sy, rng))
+    feats.extend(_walls(sx, sy, rng, feats))
     notes = (f"open ground, goal {dist:.1f} m away: {counts['boxes']} boxes, {counts['bollards']} bollards, "
              f"{counts['poles']} poles, {counts['benches']} benches, {counts['bumps']} bump patches{row}")
     return _Layout(size, s, g, feats, notes, roughness=float(rng.uniform(0.002, 0.004)),
@@ -405,7 +414,7 @@ def _negative(rng) -> _Layout:
             feats.append(Box(center=(_r(cx), _r(cy)), size=(_r(a), _r(b)), height=_r(-depth), yaw_deg=_r(yb, 1),
                              op="set", reflectivity=0.3))
             descr.append(f"{a:.1f}×{b:.1f} m {depth * 100:.0f} cm deep")
-        feats.extend(_walls(sx, sy, rng))
+        feats.extend(_walls(sx, sy, rng, feats))
         return _Layout(size, s, g, feats, f"pits on open ground, goal {dist:.1f} m away: " + ", ".join(descr),
                        extra_m=sx + sy)
     if variant in (1, 2):
@@ -452,7 +461,7 @@ def _negative(rng) -> _Layout:
             notes = (f"start on a loading dock {hp:.2f} m high, goal on the dock {abs(gx - xs):.1f} m along it "
                      f"{g[1] - y_edge:.1f} m from the edge, a truck bay {bay_w:.1f} × {bay_d:.1f} m cut in between")
         s = (xs, ys)
-        feats.extend(_walls(sx, sy, rng))
+        feats.extend(_walls(sx, sy, rng, feats))
         return _Layout((sx, sy), s, g, feats, notes, extra_m=sx + sy + 2 * abs(off))
     # variant 3: a ramp whose sides drop away, up to a raised platform.
     hp = float(rng.uniform(0.3, 0.8))
@@ -475,7 +484,7 @@ def _negative(rng) -> _Layout:
                  reflectivity=SIDEWALK),
              Ramp(center=(_r(xr), _r(y_foot + L / 2)), size=(_r(L), _r(w)), rise=_r(hp), yaw_deg=90.0,
                   reflectivity=RAMP)]
-    feats.extend(_walls(sx, sy, rng))
+    feats.extend(_walls(sx, sy, rng, feats))
     notes = (f"a raised platform {hp:.2f} m high, {plat_w:.1f} × {plat_d:.1f} m, reached by a 1:{ratio:.0f} ramp "
              f"{w:.1f} m wide whose sides drop away")
     return _Layout((sx, sy), s, g, feats, notes, extra_m=sx + sy)
@@ -517,7 +526,7 @@ def _goal_near_edge(rng) -> _Layout:
         feats.append(Box(center=(_r(edge_pt[0] + c * a / 2), _r(edge_pt[1] + sn * a / 2)), size=(_r(a), _r(b)),
                          height=_r(-depth), yaw_deg=_r(ang, 1), op="set", reflectivity=0.3))
         notes = f"goal {d:.2f} m from a {a:.1f} × {b:.1f} m pit {depth * 100:.0f} cm deep, {dist:.1f} m from the start"
-    feats.extend(_walls(sx, sy, rng))
+    feats.extend(_walls(sx, sy, rng, feats))
     return _Layout((sx, sy), s, g, feats, notes, roughness=float(rng.uniform(0.001, 0.003)), extra_m=sx + sy)
 
 
@@ -552,7 +561,7 @@ def _steep_ramp(rng) -> _Layout:
                                   base=0.12, rise=_r(rise, 4), yaw_deg=90.0, reflectivity=SIDEWALK))
         feats.append(Box(center=(_r(xc), _r(y_top + land / 2)), size=(_r(sx), _r(land)), height=_r(rise, 4),
                          reflectivity=SIDEWALK))
-        feats.extend(_walls(sx, sy, rng))
+        feats.extend(_walls(sx, sy, rng, feats))
         notes = (f"{slope:.1f}° ramp {L:.1f} m long, {w:.1f} m wide, rising {rise:.2f} m, "
                  + ("12 cm side curbs" if curbs else "open sides") + ", landing on top")
         return _Layout((sx, sy), s, g, feats, notes, roughness=0.0015, extra_m=4 * L + sx)
@@ -593,7 +602,7 @@ def _unreachable(rng) -> _Layout:
             feats.append(Ramp(center=(_r(xr), _r(curb_y - L / 2)), size=(_r(L), _r(w)), rise=hc, yaw_deg=90.0,
                               reflectivity=RAMP))
             notes = f"goal behind a {hc * 100:.0f} cm {what_edge} whose only ramp is {what}"
-        feats.extend(_walls(sx, sy, rng))
+        feats.extend(_walls(sx, sy, rng, feats))
         return _Layout((sx, sy), (xs, ys), g, feats, notes, extra_m=2 * sx)
     size, s, g = _open_ground(rng, (7.0, 14.0))
     sx, sy = size
@@ -633,7 +642,7 @@ def _unreachable(rng) -> _Layout:
         feats = [Box(center=(_r(g[0]), _r(g[1])), size=(_r(a), _r(b)), height=_r(hc), yaw_deg=_r(yb, 1),
                      reflectivity=SIDEWALK)]
         notes = f"goal on a {a:.1f} × {b:.1f} m island behind a {hc * 100:.0f} cm curb all round, no ramp"
-    feats.extend(_walls(sx, sy, rng))
+    feats.extend(_walls(sx, sy, rng, feats))
     return _Layout(size, s, g, feats, notes, extra_m=sx + sy)
 
 

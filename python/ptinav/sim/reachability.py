@@ -15,9 +15,11 @@ steep to climb straight can still be climbed diagonally.
 States live on a coarse grid (default 6 cm) with 16 headings, the directions of the grid
 moves (±2, 0), (±2, ±1), (±1, ±1), (±1, ±2), (0, ±2). A state is allowed when the body's
 footprint (plus a margin) holds no step node and the plane under it passes the slope
-test at that heading. Moves: forward or backward along the heading to the next cell, and
-a turn in place to the neighbouring heading bin (so a turn is only possible where every
-heading it sweeps is allowed). A breadth-first search from the start state, vectorised
+test at that heading. Moves: forward or backward along the heading to the next cell
+(both ends must pass the slope test), and a turn in place to the neighbouring heading bin
+(so a turn is only possible where every heading it sweeps is allowed: the body fits and
+the tilt stays within :data:`TURN_TILT_RAD`, 20°, inside the 25° tip-over angle; the
+grade limit binds the robot's motion along its heading, not a turn on the spot). A breadth-first search from the start state, vectorised
 over its frontier, finds whether any state within the goal tolerance is reached.
 
 Precomputation is numpy only: a 3 × 3 height range marks step nodes, their coarse cells
