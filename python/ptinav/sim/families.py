@@ -152,6 +152,24 @@ def _walls(sx: float, sy: float, rng: np.random.Generator, feats=(), t: float = 
     ]
 
 
+#: How far a ramp reaches past the edge it leads onto, and strips overlap [m]: features
+#: rounded to the millimetre must not leave a crack between them for a raster node to
+#: fall into.
+OVERLAP_M = 0.02
+
+
+def _ramp_y(x: float, y_foot: float, y_top: float, width: float, rise: float, base: float = 0.0,
+            op: str = "max", reflectivity: float = RAMP, foot_overlap: bool = False) -> Ramp:
+    """A ramp rising along +y from (y_foot, base) to (y_top, base + rise), continued
+    :data:`OVERLAP_M` past its top (and past its foot if ``foot_overlap``) at its slope."""
+    slope = rise / (y_top - y_foot)
+    y0 = y_foot - (OVERLAP_M if foot_overlap else 0.0)
+    y1 = y_top + OVERLAP_M
+    b0 = base - slope * (y_foot - y0)
+    return Ramp(center=(_r(x), _r(0.5 * (y0 + y1), 4)), size=(_r(y1 - y0, 4), _r(width, 4)),
+                rise=_r(slope * (y1 - y0), 4), base=_r(b0, 4), yaw_deg=90.0, op=op, reflectivity=reflectivity)
+
+
 def _yaw_to(a, b) -> float:
     return math.atan2(b[1] - a[1], b[0] - a[0])
 
@@ -238,8 +256,7 @@ def _ramp_family(rng: np.random.Generator, kind: str) -> _Layout:
         feats.append(Box(center=(_r(sx / 2), _r(curb_y + sw / 2)), size=(_r(sx), _r(sw)), height=hc,
                          op="set" if kind == "recessed" else "max", reflectivity=SIDEWALK))
         if kind == "recessed":
-            feats.append(Ramp(center=(_r(xr), _r(curb_y + L / 2)), size=(_r(L), _r(w)), rise=hc, yaw_deg=90.0,
-                              op="set", reflectivity=RAMP))
+            feats.append(_ramp_y(xr, curb_y, curb_y + L, w, hc, op="set", foot_overlap=True))
             ramp_rect = ((xr, curb_y + L / 2), (w, L))
         else:
             if kind == "flared":
@@ -252,16 +269,12 @@ def _ramp_family(rng: np.random.Generator, kind: str) -> _Layout:
                         if top <= 0.004:
                             break
                         y0 = curb_y - L + (k * uc / hc) * L
-                        feats.append(Ramp(center=(_r(xr + sgn * (0.5 * w + uc)), _r((y0 + curb_y) / 2)),
-                                          size=(_r(curb_y - y0), ds), rise=_r(top), yaw_deg=90.0,
-                                          reflectivity=RAMP))
-            feats.append(Ramp(center=(_r(xr), _r(curb_y - L / 2)), size=(_r(L), _r(w)), rise=hc, yaw_deg=90.0,
-                              op="set" if kind == "flared" else "max", reflectivity=RAMP))
+                        feats.append(_ramp_y(xr + sgn * (0.5 * w + uc), y0, curb_y, ds + OVERLAP_M, top))
+            feats.append(_ramp_y(xr, curb_y - L, curb_y, w, hc, op="set" if kind == "flared" else "max"))
             if kind == "edge_curbs":
                 for sgn in (-1, 1):
-                    feats.append(Ramp(center=(_r(xr + sgn * (0.5 * w + 0.5 * t)), _r(curb_y - L / 2)),
-                                      size=(_r(L), _r(t)), base=_r(e), rise=hc, yaw_deg=90.0,
-                                      reflectivity=SIDEWALK))
+                    feats.append(_ramp_y(xr + sgn * (0.5 * w + 0.5 * t), curb_y - L, curb_y, t + OVERLAP_M, hc,
+                                         base=e, reflectivity=SIDEWALK))
             ramp_rect = ((xr, curb_y - L / 2), (2 * half_ext, L))
         if _hits(zone, ramp_rect[0], ramp_rect[1]):
             continue
@@ -443,8 +456,7 @@ def _negative(rng) -> _Layout:
         if goal_low:
             g = (xs + float(rng.uniform(-3.0, 3.0)), float(rng.uniform(1.0, y_edge - 1.5)))
             # Ramp down, built out from the edge: top at the edge, foot toward -y.
-            feats.append(Ramp(center=(_r(xr), _r(y_edge - L / 2)), size=(_r(L), _r(w)), rise=_r(hp), yaw_deg=90.0,
-                              reflectivity=RAMP))
+            feats.append(_ramp_y(xr, y_edge - L, y_edge, w, hp))
             what = "sidewalk edge" if variant == 1 else "loading dock"
             notes = (f"start on a {what} {hp:.2f} m high, goal below it; a 1:{ratio:.0f} ramp "
                      f"{w:.1f} m wide down, {abs(off):.1f} m {'right' if off > 0 else 'left'}, open sides")
@@ -482,8 +494,7 @@ def _negative(rng) -> _Layout:
     g = (xc + float(rng.uniform(-0.4, 0.4)) * plat_w, y_top + float(rng.uniform(1.0, plat_d - 1.0)))
     feats = [Box(center=(_r(xc), _r(y_top + plat_d / 2)), size=(_r(plat_w), _r(plat_d)), height=_r(hp),
                  reflectivity=SIDEWALK),
-             Ramp(center=(_r(xr), _r(y_foot + L / 2)), size=(_r(L), _r(w)), rise=_r(hp), yaw_deg=90.0,
-                  reflectivity=RAMP)]
+             _ramp_y(xr, y_foot, y_top, w, hp)]
     feats.extend(_walls(sx, sy, rng, feats))
     notes = (f"a raised platform {hp:.2f} m high, {plat_w:.1f} × {plat_d:.1f} m, reached by a 1:{ratio:.0f} ramp "
              f"{w:.1f} m wide whose sides drop away")
@@ -553,12 +564,11 @@ def _steep_ramp(rng) -> _Layout:
         xc = 0.5 * sx
         s = (xc + float(rng.uniform(-0.3, 0.3)) * w, ys)
         g = (xc + float(rng.uniform(-0.3, 0.3)) * w, y_top + float(rng.uniform(1.0, land - 1.0)))
-        feats = [Ramp(center=(_r(xc), _r(y_foot + L / 2)), size=(_r(L), _r(w)), rise=_r(rise, 4), yaw_deg=90.0,
-                      reflectivity=RAMP)]
+        feats = [_ramp_y(xc, y_foot, y_top, w, rise)]
         if curbs:
             for sgn in (-1, 1):
-                feats.append(Ramp(center=(_r(xc + sgn * (w + cw) / 2), _r(y_foot + L / 2)), size=(_r(L), cw),
-                                  base=0.12, rise=_r(rise, 4), yaw_deg=90.0, reflectivity=SIDEWALK))
+                feats.append(_ramp_y(xc + sgn * (w + cw) / 2, y_foot, y_top, cw + OVERLAP_M, rise, base=0.12,
+                                     reflectivity=SIDEWALK))
         feats.append(Box(center=(_r(xc), _r(y_top + land / 2)), size=(_r(sx), _r(land)), height=_r(rise, 4),
                          reflectivity=SIDEWALK))
         feats.extend(_walls(sx, sy, rng, feats))
@@ -599,8 +609,7 @@ def _unreachable(rng) -> _Layout:
                 w = float(rng.uniform(0.15, 0.28))
                 what = f"too narrow ({w * 100:.0f} cm, 1:12)"
             L = hc / math.tan(math.radians(slope))
-            feats.append(Ramp(center=(_r(xr), _r(curb_y - L / 2)), size=(_r(L), _r(w)), rise=hc, yaw_deg=90.0,
-                              reflectivity=RAMP))
+            feats.append(_ramp_y(xr, curb_y - L, curb_y, w, hc))
             notes = f"goal behind a {hc * 100:.0f} cm {what_edge} whose only ramp is {what}"
         feats.extend(_walls(sx, sy, rng, feats))
         return _Layout((sx, sy), (xs, ys), g, feats, notes, extra_m=2 * sx)
