@@ -247,3 +247,28 @@ def test_search_is_fast_enough_to_label_many_worlds():
     grid = SearchGrid(np.zeros((1501, 1501)), 0.02)
     assert grid.g == pytest.approx(0.06)
     assert grid.ok.shape == (16, 501, 501)
+
+
+def test_no_crack_where_a_ramp_meets_its_platform(worlds):
+    """Along every main ramp's centre line, from its foot to 10 cm past its top, no two
+    neighbouring raster nodes differ by a step (features rounded to the millimetre once
+    left a one-node slot between a ramp's top and its platform)."""
+    checked = 0
+    for (fam, seed), w in worlds.items():
+        if seed >= 10:
+            continue
+        s = w.scenario
+        h = None
+        for f in s.features:
+            if not (isinstance(f, Ramp) and f.yaw_deg == 90.0 and f.size[1] >= 0.9 and f.rise > 0.05):
+                continue
+            if h is None:
+                h, _ = rasterize(s)
+            res = s.world.resolution
+            c = int(round(f.center[0] / res))
+            r0 = int(round((f.center[1] - 0.5 * f.size[0]) / res)) + 2
+            r1 = min(int(round((f.center[1] + 0.5 * f.size[0] + 0.1) / res)), h.shape[0] - 1)
+            jumps = np.abs(np.diff(h[r0:r1 + 1, c]))
+            assert jumps.max() <= 0.025, f"{s.name}: a step of {jumps.max():.3f} m on the ramp at x = {f.center[0]}"
+            checked += 1
+    assert checked >= 40
