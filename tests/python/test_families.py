@@ -95,6 +95,7 @@ def test_start_precondition_and_closed(worlds):
         s = w.scenario
         h, _ = rasterize(s)
         assert start_precondition(s, h), f"{s.name}: start precondition violated"
+        # (reaches_border raises if the start pose itself is not allowed)
         assert not reaches_border(s, heights=h), f"{s.name}: the robot can drive off the raster"
 
 
@@ -105,6 +106,11 @@ def test_start_precondition_detects_an_obstacle_ahead():
     assert not start_precondition(blocked)
     far = _with(s, Box(center=(5.0, 2.0), size=(0.3, 0.3), height=0.3))
     assert start_precondition(far)
+
+
+def test_reaches_border_needs_an_allowed_start():
+    with pytest.raises(ValueError):
+        reaches_border(_flat(features=[Box(center=(1.0, 3.0), size=(1.0, 2.0), height=0.2)]))
 
 
 def test_open_bundled_worlds_are_detected():

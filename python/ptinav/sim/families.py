@@ -189,16 +189,6 @@ class _Layout:
         self.extra_m = extra_m   # a detour estimate for unreachable worlds [m]
 
 
-def _shift(features, dx: float, dy: float):
-    """The features moved by (dx, dy)."""
-    out = []
-    for f in features:
-        kw = {fld: getattr(f, fld) for fld in f.__dataclass_fields__}
-        kw["center"] = (_r(f.center[0] + dx), _r(f.center[1] + dy))
-        out.append(type(f)(**kw))
-    return out
-
-
 # --- street with a curb and a curb ramp --------------------------------------------------
 
 def _ramp_family(rng: np.random.Generator, kind: str) -> _Layout:

@@ -372,6 +372,11 @@ def reaches_border(scenario: Scenario, *, heights: Optional[np.ndarray] = None) 
     The raster is extended by 1 m of terrain continuing its edge heights (so that the edge
     itself does not stop the search), and the target is everything beyond the original
     edge by more than 0.3 m.
+
+    Raises
+    ------
+    ValueError
+        If the start pose itself is not allowed (then openness cannot be told).
     """
     if heights is None:
         from ptinav.sim.terrain import rasterize
@@ -384,4 +389,6 @@ def reaches_border(scenario: Scenario, *, heights: Optional[np.ndarray] = None) 
     inner = ~grid.border(off + 0.3)
     sx, sy = scenario.start.xy
     start_ok, found, _, _ = grid.search((sx + off, sy + off), scenario.start.yaw_rad, ~inner)
-    return start_ok and found >= 0
+    if not start_ok:
+        raise ValueError(f"{scenario.name}: the start pose is not allowed (step, narrow or too steep)")
+    return found >= 0
