@@ -278,3 +278,15 @@ def test_no_crack_where_a_ramp_meets_its_platform(worlds):
             assert jumps.max() <= 0.025, f"{s.name}: a step of {jumps.max():.3f} m on the ramp at x = {f.center[0]}"
             checked += 1
     assert checked >= 40
+
+
+def test_turns_on_a_steep_ramp_bounded_by_the_turn_tilt():
+    """A 17° ramp 2 m wide and 4 m long needs several diagonal legs, so turns on the ramp:
+    allowed up to the 20° turn tilt, not when turns are held to the 14° grade limit."""
+    s = _steep(2.0, rise=4.0 * math.tan(math.radians(17.0)))
+    s = Scenario(name=s.name, world=World(size=(14.0, 6.0), resolution=0.02), start=Start(xy=(1.0, 3.0)),
+                 goal=Goal(xy=(12.0, 3.0), tolerance=0.3), limits=s.limits,
+                 features=(Box(center=(11.0, 3.0), size=(6.0, 6.0), height=s.features[0].height),
+                           Ramp(center=(6.0, 3.0), size=(4.0, 2.0), rise=s.features[0].height)))
+    assert reachability(s).reachable
+    assert not reachability(s, turn_tilt_rad=math.atan(0.25)).reachable

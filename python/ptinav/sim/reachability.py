@@ -331,7 +331,8 @@ def _grid(scenario: Scenario, heights: Optional[np.ndarray], **kw) -> SearchGrid
 
 
 def reachability(scenario: Scenario, *, heights: Optional[np.ndarray] = None,
-                 cell_m: float = CELL_M, margin_m: float = MARGIN_M) -> ReachabilityResult:
+                 cell_m: float = CELL_M, margin_m: float = MARGIN_M,
+                 turn_tilt_rad: Optional[float] = None) -> ReachabilityResult:
     """Whether the robot can drive from the scenario's start to within the goal tolerance
     on the true terrain, and the path found.
 
@@ -342,8 +343,11 @@ def reachability(scenario: Scenario, *, heights: Optional[np.ndarray] = None,
         The true node heights, if already rasterised (``Terrain.from_scenario(s).heights``).
     cell_m, margin_m : float
         Coarse cell and body margin [m].
+    turn_tilt_rad : float or None
+        Tilt limit of turns in place (default :data:`TURN_TILT_RAD`; the grade limit for
+        the strict variant in which turns obey the same 14° as driving).
     """
-    grid = _grid(scenario, heights, cell_m=cell_m, margin_m=margin_m)
+    grid = _grid(scenario, heights, cell_m=cell_m, margin_m=margin_m, turn_tilt_rad=turn_tilt_rad)
     target = grid.disc(scenario.goal.xy, scenario.goal.tolerance)
     if not target.any():
         target[grid.cell_of(scenario.goal.xy)] = True
