@@ -33,6 +33,7 @@ void validate(const NavigationParams& p) {
   validate(p.histogram);
   validate(p.clearance);
   validate(p.steering);
+  validate(p.search);
   if (p.steering.sectors != p.histogram.sectors)
     fail("steering.sectors: must equal histogram.sectors");
 }
@@ -44,7 +45,8 @@ NavigationCycle::NavigationCycle(const NavigationParams& params)
       histogram_(params.histogram, params.traversability),
       clearance_(params.clearance, params.histogram.sectors, params.histogram.window_size,
                  params.traversability.patch_half_size, params.map.cell_size_m),
-      steering_(params.steering) {
+      steering_(params.steering),
+      search_(params.search) {
   const ScanLayout& s = params_.scan;
   const int used = s.last_used_beam - s.first_used_beam + 1;
   bearings_.resize(used);
@@ -71,6 +73,7 @@ void NavigationCycle::reset(const Pose& start, double t_s, double goal_x_m, doub
   map_.set_filter_deferred(true);
   steering_.reset();
   set_goal(goal_x_m, goal_y_m);
+  search_.reset(start.x, start.y, t_s, goal_x_m, goal_y_m);
   const ClearanceParams& c = params_.clearance;
   start_zone_.active = c.enabled && c.start_clear_length_m > 0.0;
   start_zone_.x_m = start.x;
@@ -90,6 +93,7 @@ void NavigationCycle::set_goal(double goal_x_m, double goal_y_m) {
   }
   goal_x_ = goal_x_m;
   goal_y_ = goal_y_m;
+  search_.retarget(goal_x_m, goal_y_m);
 }
 
 CycleResult NavigationCycle::run(const Eigen::Ref<const Eigen::VectorXd>& scan_times_s,
@@ -180,8 +184,22 @@ CycleResult NavigationCycle::run(const Eigen::Ref<const Eigen::VectorXd>& scan_t
   const double dt = have_previous_cycle_
                         ? d.t_s - previous_cycle_t_
                         : params_.scans_per_cycle * 13.3e-3;  // first cycle: nominal period
-  result.command = steering_.step(h_, d.pose, goal_x_, goal_y_, dt > 0.0 ? dt : 13.3e-3,
+  // Stage 8: steer at the goal, or along a search leg; at the goal itself, the goal.
+  const double to_goal = std::hypot(goal_x_ - d.pose.x, goal_y_ - d.pose.y);
+  Eigen::Vector2d target = search_.target(d.pose, d.t_s);
+  if (to_goal <= params_.steering.goal_tolerance_m) target = Eigen::Vector2d(goal_x_, goal_y_);
+  result.command = steering_.step(h_, d.pose, target.x(), target.y(), dt > 0.0 ? dt : 13.3e-3,
                                   params_.clearance.enabled ? &d.clearance : nullptr);
+  search_.observe(d.pose, d.t_s, result.command.blocked_sectors);
+  result.command.distance_to_goal_m = to_goal;
+  if (search_.exhausted() && !result.command.reached) {
+    result.command.v_mps = result.command.omega_radps = 0.0;
+    result.command.gave_up = true;
+    steering_.stopped();
+  }
+  d.search_mode = static_cast<int>(search_.mode());
+  d.search_side = search_.side();
+  d.search_legs = search_.legs_done();
   d.steering_s = seconds_since(t0);
   previous_cycle_t_ = d.t_s;
   have_previous_cycle_ = true;

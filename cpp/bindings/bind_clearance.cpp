@@ -1,9 +1,10 @@
-// Stage 6b in the private module: the corridor check's parameters. The check itself runs
+// Stages 6b and 8 in the private module: the corridor check's and the search's parameters. The check itself runs
 // inside NavigationCycle; its per-sector result comes back in the cycle's diagnostics.
 #include <pybind11/pybind11.h>
 
 #include "bindings.hpp"
 #include "ptinav/clearance.hpp"
+#include "ptinav/search.hpp"
 
 namespace py = pybind11;
 
@@ -19,10 +20,23 @@ void define_clearance(py::module_& m) {
       .def_readwrite("body_half_width_m", &ClearanceParams::body_half_width_m)
       .def_readwrite("body_front_m", &ClearanceParams::body_front_m)
       .def_readwrite("require_seen_under_body", &ClearanceParams::require_seen_under_body)
+      .def_readwrite("seen_half_width_m", &ClearanceParams::seen_half_width_m)
       .def_readwrite("max_slope_deg", &ClearanceParams::max_slope_deg)
       .def_readwrite("max_roughness_mm2", &ClearanceParams::max_roughness_mm2)
+      .def_readwrite("roughness_patch_half_size", &ClearanceParams::roughness_patch_half_size)
       .def_readwrite("start_clear_length_m", &ClearanceParams::start_clear_length_m)
       .def_readwrite("start_clear_half_width_m", &ClearanceParams::start_clear_half_width_m);
+  py::class_<SearchParams>(m, "_SearchParams")
+      .def(py::init<>())
+      .def_readwrite("enabled", &SearchParams::enabled)
+      .def_readwrite("progress_m", &SearchParams::progress_m)
+      .def_readwrite("stall_s", &SearchParams::stall_s)
+      .def_readwrite("leg_m", &SearchParams::leg_m)
+      .def_readwrite("open_sector_rad", &SearchParams::open_sector_rad)
+      .def_readwrite("target_distance_m", &SearchParams::target_distance_m);
+  m.def(
+      "validate_search_params", [](const SearchParams& p) { validate(p); }, py::arg("params"),
+      "Raises ValueError naming the first bad field.");
   m.def(
       "validate_clearance_params", [](const ClearanceParams& p) { validate(p); }, py::arg("params"),
       "Raises ValueError naming the first bad field.");

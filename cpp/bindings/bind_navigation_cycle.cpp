@@ -34,6 +34,9 @@ py::dict diagnostics_to_dict(const CycleDiagnostics& g) {
   d["clearance_free_m"] = g.clearance.free_m;
   d["clearance_blocked"] = g.clearance.blocked;
   d["clearance_reason"] = g.clearance.reason;
+  d["search_mode"] = g.search_mode;
+  d["search_side"] = g.search_side;
+  d["search_legs"] = g.search_legs;
   d["preprocess_s"] = g.preprocess_s;
   d["register_s"] = g.register_s;
   d["window_s"] = g.window_s;
@@ -67,6 +70,7 @@ void define_navigation_cycle(py::module_& m) {
       .def_readwrite("histogram", &NavigationParams::histogram)
       .def_readwrite("clearance", &NavigationParams::clearance)
       .def_readwrite("steering", &NavigationParams::steering)
+      .def_readwrite("search", &NavigationParams::search)
       .def_readwrite("pose", &NavigationParams::pose);
 
   py::class_<NavigationCycle>(m, "_NavigationCycle")

@@ -50,6 +50,7 @@ void define_steering(py::module_& m) {
       .def_readonly("heading_pti", &SteeringCommand::heading_pti)
       .def_readonly("reached", &SteeringCommand::reached)
       .def_readonly("blocked", &SteeringCommand::blocked)
+      .def_readonly("gave_up", &SteeringCommand::gave_up)
       .def_readonly("winning_valley", &SteeringCommand::winning_valley)
       .def_readonly("winning_valley_start", &SteeringCommand::winning_valley_start)
       .def_readonly("winning_valley_end", &SteeringCommand::winning_valley_end)

@@ -21,6 +21,7 @@
 #include "ptinav/polar_histogram.hpp"
 #include "ptinav/pose_estimator.hpp"
 #include "ptinav/scan_segmenter.hpp"
+#include "ptinav/search.hpp"
 #include "ptinav/sensor_model.hpp"
 #include "ptinav/steering.hpp"
 #include "ptinav/terrain_map.hpp"
@@ -63,6 +64,7 @@ struct NavigationParams {
   }();
   ClearanceParams clearance;
   SteeringParams steering;
+  SearchParams search;
   PoseEstimatorParams pose;
 };
 
@@ -86,6 +88,9 @@ struct CycleDiagnostics {
   CellIndex rgc_cell;            ///< map cell of the RGC (window centre)
   Eigen::VectorXd histogram;     ///< PTI h_k (Eq. 20) [TI²·m]
   ClearanceResult clearance;     ///< the corridor check (stage 6b)
+  int search_mode = 0;           ///< stage 8: 0 steering at the goal, 1 searching, 2 exhausted (gave up)
+  int search_side = 0;           ///< +1: the search leg runs left of the goal's bearing, −1 right
+  int search_legs = 0;           ///< search legs ended
   // Wall time of each stage of this cycle (steady clock) [s].
   double preprocess_s = 0.0;     ///< segmentation + mixed-pixel filter, all scans
   double register_s = 0.0;       ///< pose interpolation + registration, all scans
@@ -163,6 +168,7 @@ class NavigationCycle {
   Clearance clearance_;
   ClearZone start_zone_;
   Steering steering_;
+  GoalSearch search_;
   double goal_x_ = 0.0;
   double goal_y_ = 0.0;
   bool started_ = false;

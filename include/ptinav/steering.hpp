@@ -90,6 +90,7 @@ struct SteeringCommand {
   double heading_pti = 0.0;    ///< h of the sector holding the heading [TI²·m]
   bool reached = false;        ///< within goal_tolerance_m: v = ω = 0
   bool blocked = false;        ///< no free sector: v = 0
+  bool gave_up = false;        ///< the search (stage 8) is exhausted: v = ω = 0, the task has failed
   int winning_valley = -1;     ///< index into `valleys`, −1 when none
   int winning_valley_start = -1;  ///< start sector of the winning valley, −1 when none
   int winning_valley_end = -1;    ///< end sector of the winning valley, −1 when none
@@ -140,6 +141,8 @@ class Steering {
 
   /// Forgets the hysteresis state, the previous heading and the previous command.
   void reset();
+  /// The robot was stopped outside the steering: the previous command is (0, 0).
+  void stopped() { v_prev_ = omega_prev_ = 0.0; }
 
   const SteeringParams& params() const { return params_; }
   /// The previous command's (v, ω), the base of the acceleration limits.

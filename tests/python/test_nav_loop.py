@@ -41,9 +41,10 @@ class FakeClock:
 class FakeCycle:
     """Stands in for NavigationCycle: records what it is given, returns set commands."""
 
-    def __init__(self, command=lambda i: (0.3, 0.2), reached_at=None, fail_at=None):
+    def __init__(self, command=lambda i: (0.3, 0.2), reached_at=None, fail_at=None, gave_up_at=None):
         self.command = command
         self.reached_at = reached_at
+        self.gave_up_at = gave_up_at
         self.fail_at = fail_at
         self.calls = []
 
@@ -60,8 +61,11 @@ class FakeCycle:
             raise ValueError("gyro_t: not increasing")
         v, w = self.command(i)
         reached = self.reached_at is not None and i >= self.reached_at
+        gave_up = self.gave_up_at is not None and i >= self.gave_up_at
+        if gave_up:
+            v, w = 0.0, 0.0
         return (SimpleNamespace(v_mps=v, omega_radps=w, heading_rad=0.0, distance_to_goal_m=1.0,
-                                reached=reached),
+                                reached=reached, gave_up=gave_up),
                 SimpleNamespace(pose=Pose(x=0.01 * i)))
 
 
@@ -282,6 +286,15 @@ def test_the_goal_stops_the_robot_and_ends_the_run():
     assert streams.run_until(clock.now + 3.0) == "reached"
     assert base.commands[-1][1:] == (0.0, 0.0)
     assert len(loop.cycle.calls) == 6
+
+
+def test_an_exhausted_search_stops_the_robot_and_ends_the_run_as_failed():
+    loop, base, clock, streams = make_loop(FakeCycle(gave_up_at=4))
+    assert streams.run_until(clock.now + 3.0) == "gave_up"
+    assert base.commands[-1][1:] == (0.0, 0.0)
+    assert len(loop.cycle.calls) == 5
+    from ptinav.nav.loop import EXIT_CODES
+    assert EXIT_CODES["gave_up"] == 1
 
 
 def test_a_cycle_that_rejects_its_input_stops_the_robot_and_the_loop_goes_on():

@@ -48,14 +48,21 @@ class ClearanceParams:
         gets there (False: the tilted scanner never sees the ground within about 3.2 m
         of any pose it has held, so with it the robot can only drive on along ground it
         saw from farther back, and stops before curbs it must follow; docs/clearance.md).
+    seen_half_width_m : float
+        Half-width of the band that must be seen ahead of the body with
+        ``require_seen_under_body`` [m] (0.27: the body plus d_s).
     max_slope_deg : float
         Steepest roll or pitch (at the corridor's heading) of a patch on the path [deg]
         (14, the P3-DX's grade limit; the conventional TI mode uses the yaw-free slope).
     max_roughness_mm2 : float
-        Roughest patch under the body: σ/N of Eq. 16, the residual its plane leaves
-        whatever its slope [mm²] (200: a step of about 5 cm through the patch; the map's
-        flat ground stays below 90, the crest of an 18° ramp reaches 290,
+        Roughest small patch under the body: σ/N of Eq. 16, the residual its plane leaves
+        whatever its slope [mm²] (90: a step of about 4 cm; on 5 × 5 patches the map's
+        flat ground stays below 65 and the crest of an 18° ramp reaches 92,
         docs/clearance.md).
+    roughness_patch_half_size : int
+        The roughness test's own patch, (2l+1)² cells [cells] (2: 5 × 5, 0.4 m). A
+        crest's residual grows with the patch, a step's does not, so the small patch tells
+        them apart; at most the TI patch's L.
     start_clear_length_m, start_clear_half_width_m : float
         The start's blind zone: the tilted scanner can never see the ground between the
         start pose and its scan line, so this rectangle ahead of the start pose (and
@@ -71,8 +78,10 @@ class ClearanceParams:
     body_half_width_m: float = 0.19
     body_front_m: float = 0.19
     require_seen_under_body: bool = False
+    seen_half_width_m: float = 0.27
     max_slope_deg: float = 14.0
-    max_roughness_mm2: float = 200.0
+    max_roughness_mm2: float = 90.0
+    roughness_patch_half_size: int = 2
     start_clear_length_m: float = 3.5
     start_clear_half_width_m: float = 0.4
 
@@ -82,6 +91,9 @@ class ClearanceParams:
             if f.type == "bool":
                 if not isinstance(v, bool):
                     raise ValueError(f"ClearanceParams.{f.name}: must be true or false")
+            elif f.type == "int":
+                if isinstance(v, bool) or not isinstance(v, int):
+                    raise ValueError(f"ClearanceParams.{f.name}: must be an integer")
             elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"ClearanceParams.{f.name}: must be a finite number")
         try:

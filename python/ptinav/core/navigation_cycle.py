@@ -15,6 +15,7 @@ import numpy as np
 from ptinav import _core
 from ptinav.core._checks import float_array
 from ptinav.core.clearance import ClearanceParams
+from ptinav.core.search import SearchParams
 from ptinav.core.polar_histogram import PolarHistogramParams
 from ptinav.core.pose_estimator import PoseEstimatorParams
 from ptinav.core.scan import MixedPixelParams, SegmenterParams
@@ -76,7 +77,7 @@ class NavigationParams:
     ti_mode : str
         ``"polar"`` (each cell's TI at its sector's heading, the paper's PTI) or
         ``"conventional"`` (the yaw-independent slope, for comparison).
-    scan, mount, segmenter, mixed_pixel, map, histogram, clearance, steering, pose
+    scan, mount, segmenter, mixed_pixel, map, histogram, clearance, steering, search, pose
         The stage parameter groups, each with its documented defaults. The TI parameters
         (Eqs. 15–16) are ``histogram.traversability``. The navigator's histogram has
         ``equalize_sectors`` on, ``pool_sectors = 1`` and ``known_weight_floor = 0.25``
@@ -97,6 +98,7 @@ class NavigationParams:
                                                      known_weight_floor=0.25))
     clearance: ClearanceParams = field(default_factory=ClearanceParams)
     steering: SteeringParams = field(default_factory=SteeringParams)
+    search: SearchParams = field(default_factory=SearchParams)
     pose: PoseEstimatorParams = field(default_factory=PoseEstimatorParams)
 
     def __post_init__(self) -> None:
@@ -117,6 +119,7 @@ class NavigationParams:
         p.histogram = self.histogram._native()
         p.clearance = self.clearance._native()
         p.steering = self.steering._native()
+        p.search = self.search._native()
         p.pose = self.pose._native()
         return p
 
@@ -146,6 +149,10 @@ class CycleDiagnostics:
         The corridor check per sector (docs/clearance.md): ``free_m`` [m], ``blocked``
         (bool) and ``reason`` (0 clear, 1 unseen, 2 slope, 3 step), numpy arrays of
         ``sectors`` values.
+    search : dict
+        Stage 8 (docs/search.md): ``mode`` (0 steering at the goal, 1 searching, 2
+        exhausted: gave up), ``side`` (+1 the leg runs left of the goal's bearing, −1
+        right) and ``legs`` (legs ended).
     """
 
     t: float
@@ -155,6 +162,7 @@ class CycleDiagnostics:
     rgc_cell: tuple
     timings: dict
     clearance: dict = field(default_factory=dict)
+    search: dict = field(default_factory=dict)
 
 
 _COUNTS = ("scans", "returns_used", "returns_invalid", "returns_isolated", "mixed_pixels_removed",
@@ -307,4 +315,5 @@ def _diagnostics(d: dict) -> CycleDiagnostics:
         timings={k: float(d[f"{k}_s"]) for k in _TIMINGS},
         clearance={"free_m": np.asarray(d["clearance_free_m"], dtype=np.float64),
                    "blocked": np.asarray(d["clearance_blocked"], dtype=bool),
-                   "reason": np.asarray(d["clearance_reason"], dtype=np.int8)})
+                   "reason": np.asarray(d["clearance_reason"], dtype=np.int8)},
+        search={"mode": int(d["search_mode"]), "side": int(d["search_side"]), "legs": int(d["search_legs"])})

@@ -133,6 +133,8 @@ class SteeringCommand:
         Within the goal tolerance: v = ω = 0.
     blocked : bool
         No free sector: v = 0 (turning slowly in place toward the least-blocked sector).
+    gave_up : bool
+        The navigator's search (docs/search.md) is exhausted: v = ω = 0, the task failed.
     winning_valley : int
         Index into ``valleys``, −1 when none.
     winning_valley_start, winning_valley_end : int
@@ -172,6 +174,7 @@ class SteeringCommand:
     climb_guard_sectors: int = 0
     clearance_sectors: int = 0
     free_distance_m: float = -1.0
+    gave_up: bool = False
 
     @classmethod
     def _from_native(cls, c) -> "SteeringCommand":
@@ -185,7 +188,8 @@ class SteeringCommand:
             candidate_headings_rad=np.asarray(c.candidate_headings_rad, dtype=np.float64),
             threshold_low=c.threshold_low, threshold_high=c.threshold_high,
             climb_guard_sectors=int(c.climb_guard_sectors),
-            clearance_sectors=int(c.clearance_sectors), free_distance_m=float(c.free_distance_m))
+            clearance_sectors=int(c.clearance_sectors), free_distance_m=float(c.free_distance_m),
+            gave_up=bool(c.gave_up))
 
 
 class Steering:

@@ -18,7 +18,9 @@ Safety rules, checked every ≤ 10 ms:
   stop at once, then the devices are closed (the P3-DX driver sends STOP, ENCODER 0,
   CLOSE);
 - goal reached (the steering says so): v = ω = 0 (a plain stop), devices closed, exit
-  status 0.
+  status 0;
+- the navigator's search exhausted (docs/search.md; the command says ``gave_up``): a
+  plain stop, devices closed, exit status 1.
 
 The navigation frame is the robot's body frame at the task start (SPEC §1): the loop
 resets the cycle at pose 0 at its first instant, and the goal is given in that frame.
@@ -46,7 +48,7 @@ from ptinav.nav.readers import DeviceReader, RateMeter
 from ptinav.nav.status import Status, StatusLine
 
 #: Exit status of ``ptinav run`` per way the loop ended.
-EXIT_CODES = {"reached": 0, "stopped": 0, "time_limit": 1, "interrupted": 130, "terminated": 143}
+EXIT_CODES = {"reached": 0, "stopped": 0, "gave_up": 1, "time_limit": 1, "interrupted": 130, "terminated": 143}
 
 #: Longest the main thread sleeps between two checks of the watchdogs [s].
 WAKE_PERIOD_S = 0.01
@@ -61,7 +63,8 @@ class LoopResult:
     Attributes
     ----------
     reason : str
-        ``"reached"``, ``"time_limit"``, ``"interrupted"`` (SIGINT), ``"terminated"``
+        ``"reached"``, ``"gave_up"`` (the search is exhausted), ``"time_limit"``,
+        ``"interrupted"`` (SIGINT), ``"terminated"``
         (SIGTERM) or ``"stopped"`` (:meth:`NavigationLoop.request_stop`).
     exit_code : int
         Exit status for the command line (:data:`EXIT_CODES`).
@@ -270,8 +273,9 @@ class NavigationLoop:
             if len(self._batch) >= k:
                 scans = self._batch[:k]
                 del self._batch[:k]
-                if self._run_cycle(scans):
-                    return "reached"
+                ended = self._run_cycle(scans)
+                if ended:
+                    return ended
         limit = self.loop_params.time_limit_s
         if limit > 0.0 and now - self.t_start > limit:
             return "time_limit"
@@ -409,7 +413,9 @@ class NavigationLoop:
                 pending.append(s)
                 self._last[stream] = self._heard[stream] = s.t
 
-    def _run_cycle(self, scans: List[ScanSample]) -> bool:
+    def _run_cycle(self, scans: List[ScanSample]) -> Optional[str]:
+        """One navigation cycle; returns how the task ended (``"reached"``, ``"gave_up"``)
+        or None while it goes on."""
         times = np.array([s.t for s in scans])
         ranges = np.stack([s.ranges_m for s in scans])
         refl = np.stack([s.reflectivity for s in scans])
@@ -431,13 +437,13 @@ class NavigationLoop:
             self.last_error = f"cycle: {exc}"
             self._send_stop(self._clock(), emergency=True)
             self.metrics.break_stretch()
-            return False
+            return None
         compute = time.perf_counter() - t0
         self.cycles += 1
         self._last_cycle_s = compute
         self.pose = diag.pose
         self.distance_to_goal_m = float(command.distance_to_goal_m)
-        if command.reached:
+        if command.reached or command.gave_up:
             self._send_stop(self._clock())
             t_write = self._clock()
             v, w = 0.0, 0.0
@@ -450,7 +456,7 @@ class NavigationLoop:
         self._last_latency_s = t_write - arrived
         self.metrics.add_cycle(t_write - self.t_start, diag.pose, v, w, float(command.heading_rad),
                                arrived, t_write, compute)
-        return bool(command.reached)
+        return "reached" if command.reached else ("gave_up" if command.gave_up else None)
 
     def _send(self, v: float, w: float, emergency: bool = False) -> bool:
         estop = getattr(self.base, "emergency_stop", None) if emergency else None

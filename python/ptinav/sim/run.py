@@ -37,7 +37,9 @@ class LoopParams:
         scenario's tolerance (0.7).
     give_up_s : float
         The robot gives up (stops, run failed) when its best distance to the goal has not
-        improved by ``progress_m`` for this long [s] (60).
+        improved by ``progress_m`` for this long [s] (60). With the navigator's own search
+        on (``NavigationParams.search.enabled``, docs/search.md) the search decides when
+        to give up instead, and this rule does not apply.
     progress_m : float
         Improvement that counts as progress [m] (0.5).
     blocked_give_up_s : float
@@ -95,6 +97,7 @@ class CycleRecord:
     counts: dict
     timings: dict
     clearance: dict = field(default_factory=dict)   # the corridor check per sector (docs/clearance.md)
+    search: dict = field(default_factory=dict)      # the search's mode, side and legs (docs/search.md)
     free_distance_m: float = -1.0                    # its free distance along the yaw [m]
 
 
@@ -302,7 +305,7 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
                 valleys=command.valleys, winning_valley=command.winning_valley,
                 threshold_low=command.threshold_low, threshold_high=command.threshold_high,
                 blocked=command.blocked, counts=diag.counts, timings=diag.timings,
-                clearance=diag.clearance, free_distance_m=command.free_distance_m)
+                clearance=diag.clearance, free_distance_m=command.free_distance_m, search=diag.search)
             if keep_records:
                 records.append(rec)
             if on_cycle is not None:
@@ -311,11 +314,14 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
         if command.reached:
             reached = True
             break
+        if command.gave_up:  # the navigator's search is exhausted (docs/search.md)
+            gave_up = True
+            break
         dist = math.hypot(gx - p.x, gy - p.y)
         if dist < best_dist - loop.progress_m:
             best_dist, best_t = dist, robot.t
         blocked_since = (blocked_since if blocked_since is not None else robot.t) if command.blocked else None
-        if robot.t - best_t > loop.give_up_s or (
+        if (robot.t - best_t > loop.give_up_s and not nav_params.search.enabled) or (
                 blocked_since is not None and robot.t - blocked_since > loop.blocked_give_up_s):
             gave_up = True
             break
