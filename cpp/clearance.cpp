@@ -26,8 +26,11 @@ void validate(const ClearanceParams& p) {
   require(finite_in(p.safety_margin_m, 0.0, 2.0), "safety_margin_m", "must lie in [0, 2] m");
   require(finite_in(p.body_half_width_m, 0.0, 2.0), "body_half_width_m", "must lie in [0, 2] m");
   require(finite_in(p.body_front_m, 0.0, 2.0), "body_front_m", "must lie in [0, 2] m");
+  require(finite_in(p.seen_half_width_m, 0.0, 2.0), "seen_half_width_m", "must lie in [0, 2] m");
   require(finite_in(p.max_slope_deg, 0.0, 89.0), "max_slope_deg", "must lie in [0, 89] deg");
   require(finite_in(p.max_roughness_mm2, 0.0, 1e6), "max_roughness_mm2", "must lie in [0, 1e6] mm²");
+  require(p.roughness_patch_half_size >= 1 && p.roughness_patch_half_size <= 8, "roughness_patch_half_size",
+          "must lie in [1, 8] cells");
   require(finite_in(p.start_clear_length_m, 0.0, 20.0), "start_clear_length_m", "must lie in [0, 20] m");
   require(finite_in(p.start_clear_half_width_m, 0.0, 5.0), "start_clear_half_width_m", "must lie in [0, 5] m");
 }
@@ -42,16 +45,21 @@ bool ClearZone::contains(double x, double y) const {
 
 Clearance::Clearance(const ClearanceParams& params, int sectors, int window_size, int patch_half_size,
                      double cell_size_m)
-    : params_(params), sectors_(sectors), ws_(window_size), half_patch_(patch_half_size), cell_(cell_size_m) {
-  validate(params_);
+    : params_(params), sectors_(sectors), ws_(window_size), half_patch_(patch_half_size), cell_(cell_size_m),
+      small_((validate(params), params.roughness_patch_half_size)) {
   if (sectors < 1 || window_size < 3 || patch_half_size < 1 || !(cell_size_m > 0.0)) {
     throw std::invalid_argument("Clearance: bad window geometry");
+  }
+  if (params_.enabled && params_.roughness_patch_half_size > patch_half_size) {
+    throw std::invalid_argument(
+        "NavigationParams.clearance.roughness_patch_half_size: must not exceed traversability.patch_half_size");
   }
   const int half = ws_ / 2;
   // The corridor must stay inside the window.
   const double reach = half * cell_;
   if (params_.enabled &&
-      params_.lookahead_m + std::max(params_.body_half_width_m, params_.body_front_m) + params_.safety_margin_m > reach) {
+      params_.lookahead_m + std::max({params_.body_half_width_m, params_.body_front_m, params_.seen_half_width_m}) +
+              params_.safety_margin_m > reach) {
     throw std::invalid_argument("NavigationParams.clearance.lookahead_m: the corridor (plus the body) leaves the window, " +
                                 std::to_string(reach) + " m from the RGC");
   }
@@ -59,7 +67,11 @@ Clearance::Clearance(const ClearanceParams& params, int sectors, int window_size
   reach_.assign(sectors_, {});
   const double front = params_.body_front_m + params_.safety_margin_m;
   const double core_w = params_.safety_margin_m;
-  const double body_w = params_.body_half_width_m + params_.safety_margin_m;
+  // The roughness test's patch reaches l cells beyond its centre: centres within
+  // r + d_s − l·cell of the path find every step under the body and d_s beyond it.
+  const double rough_w = std::max(0.0, params_.body_half_width_m + params_.safety_margin_m -
+                                           params_.roughness_patch_half_size * cell_);
+  const double band_w = std::max(core_w, rough_w);
   const double ds = 0.25 * cell_;
   for (int k = 0; k < sectors_; ++k) {
     const double rho = corridor_heading_rad(k);
@@ -68,18 +80,20 @@ Clearance::Clearance(const ClearanceParams& params, int sectors, int window_size
     // whether any sample of it lies in the core band.
     std::map<std::pair<int, int>, Cell> found;
     for (double a = 0.0; a <= params_.lookahead_m + 1e-9; a += ds) {
-      for (double b = -body_w; b <= body_w + 1e-9; b += ds) {
+      for (double b = -band_w; b <= band_w + 1e-9; b += ds) {
         const double x = a * c - b * s, y = a * s + b * c;
         const int dc = static_cast<int>(std::lround(x / cell_)), dr = static_cast<int>(std::lround(y / cell_));
         if (dc == 0 && dr == 0) continue;  // the RGC: the robot stands there already
         const bool core = std::abs(b) <= core_w + 1e-9;
+        const bool body = std::abs(b) <= rough_w + 1e-9;
         auto key = std::make_pair(dr + half, dc + half);
         auto it = found.find(key);
         if (it == found.end()) {
-          found.emplace(key, Cell{dr + half, dc + half, a, core, true});
+          found.emplace(key, Cell{dr + half, dc + half, a, core, body});
         } else {
           it->second.s = std::min(it->second.s, a);
           it->second.core = it->second.core || core;
+          it->second.body = it->second.body || body;
         }
       }
     }
@@ -88,8 +102,9 @@ Clearance::Clearance(const ClearanceParams& params, int sectors, int window_size
     std::sort(list.begin(), list.end(), [](const Cell& p, const Cell& q) { return p.s < q.s; });
     // Cells the body's front sweeps: reached when the RGC is `front` short of them.
     std::map<std::pair<int, int>, double> swept;
+    const double seen_w = params_.seen_half_width_m;
     for (double a = 0.0; a <= params_.lookahead_m + front + 1e-9; a += ds) {
-      for (double b = -body_w; b <= body_w + 1e-9; b += ds) {
+      for (double b = -seen_w; b <= seen_w + 1e-9; b += ds) {
         const double x = a * c - b * s, y = a * s + b * c;
         const int dc = static_cast<int>(std::lround(x / cell_)), dr = static_cast<int>(std::lround(y / cell_));
         const double at = std::max(0.0, a - front);
@@ -110,7 +125,7 @@ double Clearance::corridor_heading_rad(int k) const { return (k + 0.5) * (kTwoPi
 void Clearance::compute(const Eigen::Ref<const GridD>& elevation, const Eigen::Ref<const GridU8>& seen,
                         const PatchFitter& fitter, int min_count, bool conventional, double rgc_x_m,
                         double rgc_y_m, double goal_distance_m, const ClearZone& zone,
-                        ClearanceResult& out) const {
+                        ClearanceResult& out) {
   const ClearanceParams& p = params_;
   out.free_m.assign(sectors_, p.lookahead_m);
   out.blocked.assign(sectors_, 0);
@@ -130,7 +145,13 @@ void Clearance::compute(const Eigen::Ref<const GridD>& elevation, const Eigen::R
   const std::vector<double>& ny = fitter.normal_y();
   const std::vector<double>& nz = fitter.normal_z();
   const std::vector<int>& cnt = fitter.count();
-  const std::vector<double>& res = fitter.residual_m2();
+  // The roughness test's small patches over the same window.
+  TraversabilityParams small_ti;
+  small_ti.patch_half_size = p.roughness_patch_half_size;
+  const int small_min = min_seen_cells(small_ti);
+  small_.fit(elevation, seen, cell_, half_patch_, half_patch_, ws_, ws_, small_min);
+  const std::vector<double>& res = small_.residual_m2();
+  const std::vector<int>& small_cnt = small_.count();
   for (int k = 0; k < sectors_; ++k) {
     const double rho = corridor_heading_rad(k);
     const double cr = std::cos(rho), sr = std::sin(rho);
@@ -157,9 +178,10 @@ void Clearance::compute(const Eigen::Ref<const GridD>& elevation, const Eigen::R
           break;
         }
       }
-      if (!known) continue;
-      // The residual the patch's plane leaves (σ/N of Eq. 16, in mm²): a step, not a slope.
-      const double step = res[i] * 1e6 / cnt[i];
+      if (!cell.body || !known || small_cnt[i] < small_min || !std::isfinite(res[i])) continue;
+      // The residual the small patch's plane leaves (σ/N of Eq. 16, in mm²): a step, not
+      // a slope, and hardly a crest.
+      const double step = res[i] * 1e6 / small_cnt[i];
       if (step > p.max_roughness_mm2) {
         free = cell.s;
         why = kStep;

@@ -14,12 +14,15 @@
 ///     square, already envelopes the body, its r) and its patch is unknown (fewer than
 ///     N_min seen cells: unseen is not free) or the robot standing on it with yaw ρ would
 ///     roll or pitch more than `max_slope_deg` (Eq. 15, exact form);
-///   - or it lies within `body_half_width_m + safety_margin_m` of the path (under the
-///     wheels and the body) and its patch is rough beyond `max_roughness_mm2` (σ/N of
-///     Eq. 16: the residual the plane leaves, whatever the slope): a step of 5 cm or
-///     more through the patch. Lower steps are kept off by the same test, inflated: a
-///     ramp's side face grows from nothing at its foot, and the band keeps the body
-///     r + d_s from where the face reaches the limit.
+///   - or it lies within `body_half_width_m + safety_margin_m − l·cell` of the path (so
+///     that the patches see everything under the body and d_s beyond it) and a small
+///     patch around it (`roughness_patch_half_size`,
+///     5 × 5 cells) is rough beyond `max_roughness_mm2` (σ/N of Eq. 16: the residual the
+///     plane leaves, whatever the slope): a step of about 4 cm. The small patch tells a
+///     step from a ramp's crest, which the TI patch does not: a crest's residual grows
+///     with the patch's size, a step's does not (docs/clearance.md). Lower steps are
+///     kept off by the same test, inflated: a ramp's side face grows from nothing at its
+///     foot, and the band keeps the body r + d_s from where the face reaches the limit.
 ///   - or the body would reach it unseen: every cell within `body_half_width_m +
 ///     safety_margin_m` of the path must have been seen before the body's front
 ///     (`body_front_m` ahead of the RGC, plus d_s) gets there. The TI patch alone would
@@ -60,8 +63,11 @@ struct ClearanceParams {
   /// any pose it has held, so the robot could only ever drive straight on
   /// (docs/clearance.md has the evidence)
   bool require_seen_under_body = false;
+  /// Half-width of the band that must be seen ahead of the body (require_seen_under_body) [m]
+  double seen_half_width_m = 0.27;
   double max_slope_deg = 14.0;       ///< steepest roll or pitch on a corridor patch (P3-DX grade limit) [deg]
-  double max_roughness_mm2 = 200.0;  ///< roughest patch under the body, σ/N [mm²]
+  double max_roughness_mm2 = 90.0;   ///< roughest small patch under the body, σ/N [mm²]
+  int roughness_patch_half_size = 2; ///< the roughness test's own patch: (2l+1)² cells (5 × 5, 0.4 m) [cells]
   double start_clear_length_m = 3.5; ///< the start's blind zone: this far ahead of the start pose (the map begins about 3.2 m ahead of it) [m]
   double start_clear_half_width_m = 0.4;  ///< … and this far to either side [m]
 };
@@ -106,7 +112,7 @@ class Clearance {
   /// @param out         result (resized to `sectors`)
   void compute(const Eigen::Ref<const GridD>& elevation, const Eigen::Ref<const GridU8>& seen,
                const PatchFitter& fitter, int min_count, bool conventional, double rgc_x_m,
-               double rgc_y_m, double goal_distance_m, const ClearZone& zone, ClearanceResult& out) const;
+               double rgc_y_m, double goal_distance_m, const ClearZone& zone, ClearanceResult& out);
 
   const ClearanceParams& params() const { return params_; }
   /// Heading of sector k's corridor: its centre, (k + ½)·ξ [rad].
@@ -128,6 +134,7 @@ class Clearance {
   double cell_;
   std::vector<std::vector<Cell>> cells_;  // per sector, by increasing s
   std::vector<std::vector<Reach>> reach_;  // per sector, by increasing s: cells that must be seen
+  PatchFitter small_;                      // the roughness test's patches
 };
 
 }  // namespace ptinav
