@@ -57,6 +57,23 @@ _LIVE_ADDRESS_OPTION = typer.Option(
     help="Where the live view listens (implies --live; default 127.0.0.1:8765).")
 
 
+_NAV_CONFIG_OPTION = typer.Option(
+    None, "--config", metavar="ROBOT.toml",
+    help="Navigator parameters from a robot configuration (docs/configuration.md); default: the defaults.")
+
+
+def _navigation_params(config: Optional[Path]):
+    """The navigator's parameters of a robot configuration file, or None (the defaults)."""
+    if config is None:
+        return None
+    from ptinav.config import ConfigError, load_config
+
+    try:
+        return load_config(config).navigation_params()
+    except ConfigError as exc:
+        raise UserError(str(exc)) from None
+
+
 @app.command(rich_help_panel="Simulation")
 def sim(
     scenario: str = typer.Argument("fig7", help="A bundled scenario name or the path of a scenario TOML file."),
@@ -73,6 +90,7 @@ def sim(
     realtime: bool = typer.Option(
         False, "--realtime", rich_help_panel="Live view (docs/visualisation.md)",
         help="Pace the simulation to the wall clock (to watch it live); it never runs ahead."),
+    config: Optional[Path] = _NAV_CONFIG_OPTION,
 ) -> None:
     """Run a scenario in the urban-terrain simulator (paper Figs. 7 and 8)."""
     from tqdm import tqdm
@@ -87,6 +105,7 @@ def sim(
         scn = load_scenario(scenario)
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
+    params = _navigation_params(config)
     out_dir = out if out is not None else Path("runs") / scn.name
     # Registered points for points.npz and the live view (ptinav.viz; docs/run-format.md).
     from ptinav.viz import ScanPointRecorder, save_view_data
@@ -113,7 +132,8 @@ def sim(
     try:
         with tqdm(total=scn.limits.time_s, unit="s sim", desc=scn.name, leave=False,
                   bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} s simulated [{elapsed}]") as bar:
-            result = run_simulation(scn, ti_mode=ti, seed=seed, on_cycle=on_cycle, on_scans=on_scans)
+            result = run_simulation(scn, ti_mode=ti, seed=seed, params=params, on_cycle=on_cycle,
+                                    on_scans=on_scans)
     finally:
         if view is not None:
             view.close()
@@ -410,6 +430,7 @@ def benchmark(
     world: Optional[Tuple[str, int]] = typer.Option(
         None, "--world", metavar="FAMILY SEED", help="Write this world as a scenario TOML and run nothing."),
     write: Optional[Path] = typer.Option(None, "--write", metavar="FILE", help="Where --world writes (default: standard output)."),
+    config: Optional[Path] = _NAV_CONFIG_OPTION,
 ) -> None:
     """Run the navigator over many generated worlds and judge it (docs/benchmark.md).
 
@@ -441,8 +462,9 @@ def benchmark(
         if not (math.isfinite(dask_timeout) and dask_timeout > 0):
             raise UserError("--dask-timeout: must be a number of seconds > 0")
         fams = None if families is None else families.split(",")
+        params = _navigation_params(config)
         tasks = runner.plan_benchmark(n, root_seed=root_seed, families=fams, ti_modes=modes[ti], jobs=jobs,
-                                      dask=dask, source=source, time_scale=time_scale)
+                                      dask=dask, source=source, time_scale=time_scale, params=params)
         if dask is not None:  # fail early, before any world is built
             runner.connect_dask(dask, dask_timeout).close()
         from tqdm import tqdm
@@ -472,6 +494,8 @@ def benchmark(
         cmd += ["--time-scale", f"{time_scale:g}"]
     if source != runner.DEFAULT_SOURCE:
         cmd += ["--source", source]
+    if config is not None:
+        cmd += ["--config", str(config)]
     meta = {"command": shlex.join(cmd), "root_seed": root_seed, "n": n, "source": source,
             "time_scale": time_scale, "execution": run.execution, "wall_s": run.wall_s}
     summary = write_report(run.rows, run.trajectories, out, scenarios=run.scenarios, meta=meta,

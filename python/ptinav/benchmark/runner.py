@@ -28,7 +28,7 @@ import os
 import re
 import time
 from dataclasses import dataclass, replace
-from typing import Callable, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
@@ -109,10 +109,11 @@ class Task:
     ti: str
     make_world: Callable
     time_scale: float = 1.0
+    params: Optional[Any] = None   # ptinav.core.NavigationParams; None: the defaults
 
 
 def make_tasks(n: int, root_seed: int, families: Sequence[str], ti_modes: Sequence[str],
-               make_world: Callable, time_scale: float = 1.0) -> list:
+               make_world: Callable, time_scale: float = 1.0, params: Optional[Any] = None) -> list:
     """Tasks of worlds 0 … n−1, each in every TI mode, ordered by (world, TI)."""
     if not families:
         raise BenchmarkError("families: none given")
@@ -121,7 +122,7 @@ def make_tasks(n: int, root_seed: int, families: Sequence[str], ti_modes: Sequen
         for ti in ti_modes:
             tasks.append(Task(position=len(tasks), index=i, family=families[i % len(families)],
                               world_seed=ws, run_seed=run_seed_for(ws), ti=ti, make_world=make_world,
-                              time_scale=time_scale))
+                              time_scale=time_scale, params=params))
     return tasks
 
 
@@ -197,7 +198,7 @@ def run_task(task: Task) -> dict:
             xy.append((rec.true_pose.x, rec.true_pose.y))
 
         r = run_simulation(scenario, ti_mode=task.ti, seed=task.run_seed, keep_records=False,
-                           on_cycle=on_cycle)
+                           on_cycle=on_cycle, params=task.params)
         row["outcome"] = outcome_of(r)
         row["event"] = " ".join(str(r.event or "").split())
         row.update(time_s=float(r.time_s), final_distance_m=float(r.final_distance_m),
@@ -368,7 +369,8 @@ def resolve_families(requested: Optional[Sequence[str]], known: Sequence[str]) -
 def plan_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[str]] = None,
                    ti_modes: Sequence[str] = ("polar",), jobs: Optional[int] = None,
                    dask: Optional[str] = None, source: str = DEFAULT_SOURCE,
-                   make_world: Optional[Callable] = None, time_scale: float = 1.0) -> list:
+                   make_world: Optional[Callable] = None, time_scale: float = 1.0,
+                   params: Optional[Any] = None) -> list:
     """Check the arguments of :func:`run_benchmark` (BenchmarkError, one line) and return
     its tasks; runs nothing."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
@@ -392,7 +394,7 @@ def plan_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[st
         if families is None:
             raise BenchmarkError("families: required with a custom make_world")
         fams = resolve_families(families, tuple(families))
-    return make_tasks(n, root_seed, fams, modes, make_world, float(time_scale))
+    return make_tasks(n, root_seed, fams, modes, make_world, float(time_scale), params)
 
 
 def execute(tasks: Sequence[Task], *, jobs: Optional[int] = None, dask: Optional[str] = None,
@@ -422,7 +424,7 @@ def run_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[str
                   dask: Optional[str] = None, source: str = DEFAULT_SOURCE,
                   make_world: Optional[Callable] = None, time_scale: float = 1.0,
                   on_result: Optional[Callable[[dict], None]] = None,
-                  dask_timeout_s: float = 10.0) -> BenchmarkRun:
+                  dask_timeout_s: float = 10.0, params: Optional[Any] = None) -> BenchmarkRun:
     """Run ``n`` worlds in every TI mode of ``ti_modes``; rows in task order.
 
     Parameters
@@ -451,7 +453,10 @@ def run_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[str
         Called with each task's result as it completes (progress bars).
     dask_timeout_s : float
         How long to wait for the scheduler to answer.
+    params : ptinav.core.NavigationParams, optional
+        The navigator's parameters (default: the defaults); the TI mode is each task's.
     """
     tasks = plan_benchmark(n, root_seed=root_seed, families=families, ti_modes=ti_modes, jobs=jobs,
-                           dask=dask, source=source, make_world=make_world, time_scale=time_scale)
+                           dask=dask, source=source, make_world=make_world, time_scale=time_scale,
+                           params=params)
     return execute(tasks, jobs=jobs, dask=dask, on_result=on_result, dask_timeout_s=dask_timeout_s)
