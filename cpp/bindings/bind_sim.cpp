@@ -9,6 +9,7 @@
 
 #include "bindings.hpp"
 #include "ptinav/sensor_model.hpp"
+#include "ptinav/sim/p3dx_contact.hpp"
 #include "ptinav/sim/raycast.hpp"
 
 namespace py = pybind11;
@@ -32,6 +33,18 @@ py::array_t<T> to_numpy(const std::vector<T>& v) {
   py::array_t<T> a(static_cast<py::ssize_t>(v.size()));
   std::copy(v.begin(), v.end(), a.mutable_data());
   return a;
+}
+
+using DoubleVec = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+std::vector<double> vec_values(const DoubleVec& a, const char* name) {
+  if (a.ndim() != 1) throw std::invalid_argument(std::string(name) + ": expected a 1-D array");
+  return std::vector<double>(a.data(), a.data() + a.size());
+}
+
+py::tuple contact_tuple(const sim::ContactState& s) {
+  return py::make_tuple(static_cast<int>(s.problem), s.wheel, s.step_up, s.touch_x, s.touch_y, s.z,
+                        s.roll, s.pitch, s.grade);
 }
 
 py::array_t<bool> to_bool_numpy(const std::vector<std::uint8_t>& v) {
@@ -143,6 +156,87 @@ void define_sim(py::module_& m) {
       py::arg("field"), py::arg("first"), py::arg("last"), py::arg("mount"),
       py::arg("bearings"), py::arg("params"),
       "Noise-free echoes of a scan -> (range [m], remission 0..1, echo, mixed, gap [m]).");
+
+  // The P3-DX's terrain contact (include/ptinav/sim/p3dx_contact.hpp); the geometry is
+  // built by python/ptinav/sim/robot.py. Results are tuples (problem, wheel, step_up,
+  // touch_x, touch_y, z, roll, pitch, grade), problem as sim::ContactProblem.
+  py::class_<sim::P3dxGeometry>(m, "_P3dxGeometry")
+      .def(py::init([](const DoubleVec& centres_b, const DoubleVec& rim_d, const DoubleVec& rim_s,
+                       const DoubleVec& drop, int n_wheel, int n_caster, const DoubleVec& grade_x,
+                       const DoubleVec& grade_xc, const DoubleVec& body_x, const DoubleVec& body_y,
+                       const DoubleVec& body_z, double max_step_m, double track_width_m,
+                       double caster_x_m, double caster_dz_m) {
+             sim::P3dxGeometry g;
+             if (centres_b.size() != 9) throw std::invalid_argument("centres_b: expected 3 x 3 values");
+             std::copy(centres_b.data(), centres_b.data() + 9, g.centres_b.begin());
+             g.rim_d = vec_values(rim_d, "rim_d");
+             g.rim_s = vec_values(rim_s, "rim_s");
+             g.drop = vec_values(drop, "drop");
+             g.n_wheel = n_wheel;
+             g.n_caster = n_caster;
+             g.grade_x = vec_values(grade_x, "grade_x");
+             g.grade_xc = vec_values(grade_xc, "grade_xc");
+             g.body_x = vec_values(body_x, "body_x");
+             g.body_y = vec_values(body_y, "body_y");
+             g.body_z = vec_values(body_z, "body_z");
+             g.max_step_m = max_step_m;
+             g.track_width_m = track_width_m;
+             g.caster_x_m = caster_x_m;
+             g.caster_dz_m = caster_dz_m;
+             g.validate();
+             return g;
+           }),
+           py::arg("centres_b"), py::arg("rim_d"), py::arg("rim_s"), py::arg("drop"),
+           py::arg("n_wheel"), py::arg("n_caster"), py::arg("grade_x"), py::arg("grade_xc"),
+           py::arg("body_x"), py::arg("body_y"), py::arg("body_z"), py::arg("max_step_m"),
+           py::arg("track_width_m"), py::arg("caster_x_m"), py::arg("caster_dz_m"));
+
+  m.def(
+      "sim_settle",
+      [](const sim::HeightField& field, const sim::P3dxGeometry& g, double x, double y, double yaw,
+         double v_left, double v_right, double roll_guess, double pitch_guess, bool check_body) {
+        return contact_tuple(sim::settle(field, g, x, y, yaw, v_left, v_right, roll_guess,
+                                         pitch_guess, check_body));
+      },
+      py::arg("field"), py::arg("geometry"), py::arg("x"), py::arg("y"), py::arg("yaw"),
+      py::arg("v_left"), py::arg("v_right"), py::arg("roll_guess"), py::arg("pitch_guess"),
+      py::arg("check_body"), "One settling pass of the P3-DX at (x, y, yaw).");
+
+  m.def(
+      "sim_settle_converged",
+      [](const sim::HeightField& field, const sim::P3dxGeometry& g, double x, double y, double yaw,
+         double v_left, double v_right, double roll, double pitch, int iterations, double tol) {
+        return contact_tuple(sim::settle_converged(field, g, x, y, yaw, v_left, v_right, roll, pitch,
+                                                   iterations, tol));
+      },
+      py::arg("field"), py::arg("geometry"), py::arg("x"), py::arg("y"), py::arg("yaw"),
+      py::arg("v_left"), py::arg("v_right"), py::arg("roll"), py::arg("pitch"),
+      py::arg("iterations"), py::arg("tol"),
+      "Settling passes until the attitude converges, then the body check.");
+
+  m.def(
+      "sim_check_body",
+      [](const sim::HeightField& field, const sim::P3dxGeometry& g, double x, double y, double yaw,
+         double z, double roll, double pitch) {
+        sim::ContactState s;
+        s.z = z;
+        s.roll = roll;
+        s.pitch = pitch;
+        sim::check_body(field, g, s, x, y, yaw);
+        return contact_tuple(s);
+      },
+      py::arg("field"), py::arg("geometry"), py::arg("x"), py::arg("y"), py::arg("yaw"),
+      py::arg("z"), py::arg("roll"), py::arg("pitch"), "The body underside against the terrain.");
+
+  m.def(
+      "sim_body_rates",
+      [](double roll0, double pitch0, double yaw0, double roll1, double pitch1, double yaw1,
+         double h) {
+        const Eigen::Vector3d w = sim::body_rates(roll0, pitch0, yaw0, roll1, pitch1, yaw1, h);
+        return py::make_tuple(w.x(), w.y(), w.z());
+      },
+      py::arg("roll0"), py::arg("pitch0"), py::arg("yaw0"), py::arg("roll1"), py::arg("pitch1"),
+      py::arg("yaw1"), py::arg("h"), "Mean body rates log(R0^T R1) / h [rad/s] as (p, q, r).");
 }
 
 }  // namespace ptinav::bindings

@@ -324,3 +324,117 @@ def test_bad_arguments_are_value_errors_naming_them():
         P3dxParams(max_step_m=-0.01)
     with pytest.raises(ValueError, match="caster_x_m"):
         P3dxParams(caster_x_m=0.1)
+
+
+# --- the C++ contact model against the NumPy formulation it replaced -------------------
+
+def _reference_settle(robot, x, y, yaw, v_left, v_right, roll_guess, pitch_guess, check_body=True):
+    """The contact model as NumPy code (docs/simulator.md, "P3-DX model"): the C++ one must
+    give the same floats, bit for bit."""
+    p = robot.params
+    rot = rotation_from_euler(roll_guess, pitch_guess, yaw)
+    bx, bz = rot[:, 0], rot[:, 2]
+    centres = robot._centres_b @ rot.T
+    own = robot._rim_owner
+    d, s = robot._rim_d, robot._rim_s
+    c, sn = math.cos(yaw), math.sin(yaw)
+    gx = robot._grade_x
+    px = np.concatenate([x + centres[own, 0] + d * bx[0] - s * bz[0], x + c * gx])
+    py = np.concatenate([y + centres[own, 1] + d * bx[1] - s * bz[1], y + sn * gx])
+    heights = robot.terrain.heights_at(px, py)
+    n_rim = own.shape[0]
+    lift = heights[:n_rim] - (d * bx[2] - s * bz[2])
+    if np.isnan(heights).any():
+        return {"problem": "a wheel left the terrain", "z": 0.0, "roll": 0.0, "pitch": 0.0, "grade": 0.0}
+    grade = math.atan(float(np.dot(robot._grade_xc, heights[n_rim:])))
+    centre_z, problem = [], None
+    for j, (vel, name) in enumerate(zip((v_left, v_right, 0.5 * (v_left + v_right)),
+                                        ("left wheel", "right wheel", "caster"))):
+        sl = robot._slices[j]
+        seg = lift[sl]
+        k = int(seg.argmax())
+        centre_z.append(float(seg[k]))
+        if problem is None and float(robot._drop_all[sl][k]) > p.max_step_m and vel != 0.0:
+            what = "step up" if d[sl][k] * vel > 0.0 else "drop"
+            problem = f"collided: a {what} of more than {p.max_step_m} m under the {name}"
+    z_l, z_r, z_c = centre_z
+    z = 0.5 * (z_l + z_r)
+    roll = pitch = 0.0
+    a, b0 = p.caster_x_m, robot._r_c - robot._r_w
+    for _ in range(4):
+        roll = math.asin(max(-1.0, min(1.0, (z_l - z_r) / (p.track_width_m * math.cos(pitch)))))
+        b = b0 * math.cos(roll)
+        g = -a * math.sin(pitch) + b * math.cos(pitch) - (z_c - z)
+        dg = -a * math.cos(pitch) - b * math.sin(pitch)
+        pitch -= g / dg
+    state = {"problem": problem, "z": z, "roll": roll, "pitch": pitch, "grade": grade}
+    if check_body and problem is None:
+        rot = rotation_from_euler(roll, pitch, yaw)
+        body = rot @ robot._body_pts_t
+        body[0] += x
+        body[1] += y
+        body[2] += z
+        hb = robot.terrain.heights_at(body[0], body[1])
+        if np.isnan(hb).any():
+            state["problem"] = "collided: the body left the terrain"
+        elif (hb > body[2]).any():
+            k = int(np.argmax(hb - body[2]))
+            state["problem"] = (f"collided: the body touches the terrain at ({body[0, k]:.2f}, "
+                                f"{body[1, k]:.2f})")
+    return state
+
+
+def _fma_blas() -> bool:
+    """Whether NumPy's BLAS accumulates small products with fused multiply-adds (the
+    C++ model reproduces that rounding; without it the two differ in the last bit)."""
+    rng = np.random.default_rng(5)
+    a, b = rng.standard_normal((50, 3)), rng.standard_normal((3, 50))
+    plain = (a[:, :1] * b[:1, :] + a[:, 1:2] * b[1:2, :]) + a[:, 2:] * b[2:, :]
+    return not np.array_equal(a @ b, plain)
+
+
+def test_the_contact_model_matches_its_numpy_formulation():
+    ground = terrain(Ramp(center=(4.0, 3.0), size=(2.0, 3.0), rise=0.2),
+                     Box(center=(7.0, 3.0), size=(1.0, 6.0), height=0.04),
+                     Box(center=(9.0, 2.0), size=(0.4, 0.4), height=0.3, yaw_deg=30.0),
+                     roughness=0.004)
+    robot = P3dxModel(ground, (1.0, 3.0), 0.0, P3dxParams(**QUIET))
+    rng = np.random.default_rng(11)
+    exact = _fma_blas()
+    seen = set()
+    for _ in range(3000):
+        x, y = rng.uniform(-0.2, 12.2), rng.uniform(-0.2, 6.2)
+        yaw = rng.uniform(0.0, 2.0 * math.pi)
+        vl, vr = rng.choice([-0.3, 0.0, 0.4]), rng.choice([-0.3, 0.0, 0.4])
+        roll, pitch = rng.normal(0.0, 0.05, 2)
+        for check in (False, True):
+            want = _reference_settle(robot, x, y, yaw, vl, vr, roll, pitch, check)
+            got = robot._settle(x, y, yaw, vl, vr, roll, pitch, check)
+            assert got["problem"] == want["problem"]
+            seen.add((want["problem"] or "none").split(" at ")[0])
+            for key in ("z", "roll", "pitch", "grade"):
+                if exact:
+                    assert got[key] == want[key], key
+                else:
+                    assert got[key] == pytest.approx(want[key], rel=1e-12, abs=1e-12), key
+    # The sample covers free poses and every kind of problem.
+    assert {"none", "a wheel left the terrain", "collided: the body left the terrain",
+            "collided: the body touches the terrain"} <= seen
+    assert any("step up" in k for k in seen) and any("drop" in k for k in seen)
+
+
+def test_body_rates_match_the_rotation_log():
+    from ptinav import _core
+    from ptinav.sim.robot import _rotation_log
+    rng = np.random.default_rng(3)
+    exact = _fma_blas()
+    for _ in range(2000):
+        a = rng.normal(0.0, 0.3, 3) + np.array([0.0, 0.0, rng.uniform(0, 2 * math.pi)])
+        b = a + rng.normal(0.0, 10.0 ** rng.uniform(-12, -1), 3)
+        h = 1.0 / 75.0
+        want = _rotation_log(rotation_from_euler(*a).T @ rotation_from_euler(*b)) / h
+        got = np.array(_core.sim_body_rates(*a, *b, h))
+        if exact:
+            assert np.array_equal(got, want)
+        else:
+            np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)

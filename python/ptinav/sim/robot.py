@@ -25,6 +25,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from ptinav import _core
 from ptinav.core.sensor_model import Pose
 from ptinav.sim.terrain import Terrain
 
@@ -424,6 +425,10 @@ class P3dxModel:
         self._grade_x = np.linspace(-rear, p.body_front_m, 7)  # where the grade is measured
         self._grade_xc = self._grade_x - self._grade_x.mean()    # least-squares slope weights
         self._grade_xc /= float(np.dot(self._grade_xc, self._grade_xc))
+        self._contact = _core._P3dxGeometry(
+            self._centres_b, self._rim_d, self._rim_s, self._drop_all, nw, self._d_c.shape[0],
+            self._grade_x, self._grade_xc, self._body_pts_t[0], self._body_pts_t[1],
+            self._body_pts_t[2], p.max_step_m, p.track_width_m, p.caster_x_m, self._r_c - self._r_w)
 
         # Sensor state.
         self._enc_scale = 1.0 + p.encoder_scale_std * self.rng.standard_normal(2)
@@ -506,6 +511,25 @@ class P3dxModel:
         return self.params.halt_on_event and (self.collided or self.stalled or self.tipped)
 
     # -- terrain contact ---------------------------------------------------------------
+    # The contact model runs in C++ (include/ptinav/sim/p3dx_contact.hpp), on the geometry
+    # built in __init__; these methods turn its results into the states used here.
+    _WHEEL_NAMES = ("left wheel", "right wheel", "caster")
+
+    def _state(self, result: tuple) -> dict:
+        code, wheel, step_up, tx, ty, z, roll, pitch, grade = result
+        problem = None
+        if code == 1:
+            problem = "a wheel left the terrain"
+        elif code == 2:
+            what = "step up" if step_up else "drop"
+            problem = (f"collided: a {what} of more than {self.params.max_step_m} m under the "
+                       f"{self._WHEEL_NAMES[wheel]}")
+        elif code == 3:
+            problem = "collided: the body left the terrain"
+        elif code == 4:
+            problem = f"collided: the body touches the terrain at ({tx:.2f}, {ty:.2f})"
+        return {"problem": problem, "z": z, "roll": roll, "pitch": pitch, "grade": grade}
+
     def _settle(self, x: float, y: float, yaw: float, v_left: float, v_right: float,
                 roll_guess: float, pitch_guess: float, check_body: bool = True) -> dict:
         """Pose of the robot standing at (x, y, yaw), and what is wrong with it, if anything.
@@ -516,84 +540,27 @@ class P3dxModel:
         A rolling disc whose supporting rim point lies higher than ``max_step_m`` above its
         lowest point meets a step it cannot climb (support ahead of the motion) or drops
         off one (support behind): both are collisions. For planar terrain the result is
-        exact; roll and pitch then follow from the three centres of the rigid body.
+        exact; roll and pitch then follow from the three centres of the rigid body. The
+        grade is the least-squares slope of the terrain along the heading under the body.
         """
-        p = self.params
-        rot = rotation_from_euler(roll_guess, pitch_guess, yaw)
-        bx, bz = rot[:, 0], rot[:, 2]
-        centres = self._centres_b @ rot.T                    # 3 × 3, relative to (x, y, z)
-        own = self._rim_owner
-        d, s = self._rim_d, self._rim_s
-        c, sn = math.cos(yaw), math.sin(yaw)
-        gx = self._grade_x
-        px = np.concatenate([x + centres[own, 0] + d * bx[0] - s * bz[0], x + c * gx])
-        py = np.concatenate([y + centres[own, 1] + d * bx[1] - s * bz[1], y + sn * gx])
-        heights = self.terrain.heights_at(px, py)
-        n_rim = own.shape[0]
-        lift = heights[:n_rim] - (d * bx[2] - s * bz[2])
-        if np.isnan(heights).any():
-            return {"problem": "a wheel left the terrain", "z": 0.0, "roll": 0.0, "pitch": 0.0, "grade": 0.0}
-        # Grade along the heading: least-squares slope of the terrain under the body's length.
-        grade = math.atan(float(np.dot(self._grade_xc, heights[n_rim:])))
-        centre_z = []
-        problem = None
-        for j, (vel, name) in enumerate(zip((v_left, v_right, 0.5 * (v_left + v_right)),
-                                            ("left wheel", "right wheel", "caster"))):
-            sl = self._slices[j]
-            seg = lift[sl]
-            k = int(seg.argmax())
-            centre_z.append(float(seg[k]))
-            climb = float(self._drop_all[sl][k])
-            if problem is None and climb > p.max_step_m and vel != 0.0:
-                what = "step up" if d[sl][k] * vel > 0.0 else "drop"
-                problem = f"collided: a {what} of more than {p.max_step_m} m under the {name}"
-        z_l, z_r, z_c = centre_z
-        z = 0.5 * (z_l + z_r)
-        # Roll from the wheel centres (Δz = track·cos θ·sin φ), pitch from the caster's
-        # centre at body (x_c, 0, r_c − r_w): z_c − z = −x_c sin θ + (r_c − r_w) cos θ cos φ.
-        roll = pitch = 0.0
-        a, b0 = p.caster_x_m, self._r_c - self._r_w
-        for _ in range(4):
-            roll = math.asin(max(-1.0, min(1.0, (z_l - z_r) / (p.track_width_m * math.cos(pitch)))))
-            b = b0 * math.cos(roll)
-            g = -a * math.sin(pitch) + b * math.cos(pitch) - (z_c - z)
-            dg = -a * math.cos(pitch) - b * math.sin(pitch)
-            pitch -= g / dg
-        state = {"problem": problem, "z": z, "roll": roll, "pitch": pitch, "grade": grade}
-        if check_body:
-            self._check_body(state, x, y, yaw)
-        return state
+        return self._state(_core.sim_settle(self.terrain._native, self._contact, x, y, yaw, v_left,
+                                            v_right, roll_guess, pitch_guess, check_body))
 
     def _check_body(self, state: dict, x: float, y: float, yaw: float) -> None:
         """The body underside of a settled state against the terrain (sets its problem)."""
         if state["problem"] is not None:
             return
-        rot = rotation_from_euler(state["roll"], state["pitch"], yaw)
-        body = rot @ self._body_pts_t  # 3 × N, rows contiguous
-        body[0] += x
-        body[1] += y
-        body[2] += state["z"]
-        hb = self.terrain.heights_at(body[0], body[1])
-        if np.isnan(hb).any():
-            state["problem"] = "collided: the body left the terrain"
-        elif (hb > body[2]).any():
-            k = int(np.argmax(hb - body[2]))
-            state["problem"] = (f"collided: the body touches the terrain at ({body[0, k]:.2f}, "
-                                f"{body[1, k]:.2f})")
+        checked = self._state(_core.sim_check_body(self.terrain._native, self._contact, x, y, yaw,
+                                                   state["z"], state["roll"], state["pitch"]))
+        state["problem"] = checked["problem"]
 
     def _settle_converged(self, x, y, yaw, v_left, v_right, roll, pitch, iterations: int = 3,
                           tol: float = 1e-3) -> dict:
         """:meth:`_settle` repeated until the attitude used to place the rims agrees with
         the one found (each pass shrinks the difference about threefold); the body is then
         checked once, at the attitude found."""
-        state = self._settle(x, y, yaw, v_left, v_right, roll, pitch, check_body=False)
-        for _ in range(iterations - 1):
-            if state["problem"] is not None or (abs(state["roll"] - roll) < tol and abs(state["pitch"] - pitch) < tol):
-                break
-            roll, pitch = state["roll"], state["pitch"]
-            state = self._settle(x, y, yaw, v_left, v_right, roll, pitch, check_body=False)
-        self._check_body(state, x, y, yaw)
-        return state
+        return self._state(_core.sim_settle_converged(self.terrain._native, self._contact, x, y, yaw,
+                                                      v_left, v_right, roll, pitch, iterations, tol))
 
     # -- motion --------------------------------------------------------------------------
     def step(self, v_cmd: float, omega_cmd: float, dt: float, *, emergency: bool = False) -> StepResult:
@@ -650,7 +617,7 @@ class P3dxModel:
     def _substep(self, v_cmd, omega_cmd, rates, h, t_end, g_t, g_w, e_t, e_l, e_r) -> None:
         p = self.params
         t_start = self._t
-        r_old = rotation_from_euler(self._roll, self._pitch, self._yaw)
+        att_old = (self._roll, self._pitch, self._yaw)
         moved = False
         dist = np.zeros(2)
         if not self.halted:
@@ -684,8 +651,8 @@ class P3dxModel:
         if not moved:
             self._v = self._omega = 0.0
         self._t = t_end
-        r_new = rotation_from_euler(self._roll, self._pitch, self._yaw)
-        self._rates = _rotation_log(r_old.T @ r_new) / h
+        # log(R_oldᵀ R_new) / h, the mean body rate over the substep (_rotation_log).
+        self._rates = np.array(_core.sim_body_rates(*att_old, self._roll, self._pitch, self._yaw, h))
 
         # Encoders: the rolled distance, scaled and with random slip (σ ∝ √distance).
         meas_before = self._wheel_meas_m.copy()
