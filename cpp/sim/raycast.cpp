@@ -25,6 +25,18 @@ struct Pattern {
   int n = 0;
 };
 
+// floor(v) and round-half-away-from-zero(v) as ints, for |v| < 2³¹: exactly what
+// static_cast<int>(std::floor(v)) and std::lround(v) give there, without a library call
+// (v − trunc(v) is exact in floating point).
+inline int floor_int(double v) {
+  const int k = static_cast<int>(v);
+  return k > v ? k - 1 : k;
+}
+inline int round_nonneg_int(double v) {  // v ≥ 0
+  const int k = static_cast<int>(v);
+  return v - k >= 0.5 ? k + 1 : k;
+}
+
 Pattern footprint_pattern(int n) {
   const double rho = 1.0 / std::sqrt(2.0);
   const double w_ring = std::exp(-2.0 * rho * rho);
@@ -78,6 +90,15 @@ HeightField::HeightField(int rows, int cols, double resolution_m, std::vector<fl
   // to and including index (bc+1)·B: the bilinear surface of a cell never exceeds its
   // four nodes, so a ray above a block's highest node cannot hit inside the block.
   const int cells_x = cols_ - 1, cells_y = rows_ - 1;
+  cell_max_.resize(static_cast<size_t>(cells_y) * cells_x);
+  for (int r = 0; r < cells_y; ++r) {
+    const float* row0 = &h_[static_cast<size_t>(r) * cols_];
+    const float* row1 = row0 + cols_;
+    float* out = &cell_max_[static_cast<size_t>(r) * cells_x];
+    for (int c = 0; c < cells_x; ++c) {
+      out[c] = std::max(std::max(row0[c], row0[c + 1]), std::max(row1[c], row1[c + 1]));
+    }
+  }
   block_cols_ = (cells_x + block_ - 1) / block_;
   block_rows_ = (cells_y + block_ - 1) / block_;
   block_max_.assign(static_cast<size_t>(block_rows_) * block_cols_, -std::numeric_limits<float>::max());
@@ -143,8 +164,8 @@ Eigen::Vector3d HeightField::normal(double x, double y) const {
 
 double HeightField::reflectivity(double x, double y) const {
   if (!(x >= 0.0 && y >= 0.0 && x <= extent_x_m() && y <= extent_y_m())) return 0.0;
-  const int c = std::min(static_cast<int>(std::lround(x / res_)), cols_ - 1);
-  const int r = std::min(static_cast<int>(std::lround(y / res_)), rows_ - 1);
+  const int c = std::min(round_nonneg_int(x / res_), cols_ - 1);
+  const int r = std::min(round_nonneg_int(y / res_), rows_ - 1);
   return refl_[static_cast<size_t>(r) * cols_ + c];
 }
 
@@ -156,38 +177,59 @@ struct RayXY {
   int sx, sy;                       // step signs
 };
 
-// Amanatides–Woo walk over a grid of square cells of side `size` (nc × nr of them, the
-// first at the origin) along o + t·d for t in [ta, tb]. visit(i, j, t_in, t_out) is
-// called for every cell crossed, in order, until it returns true; returns whether it did.
+// One level of the walk: square cells of side `size` (nc × nr of them, the first at the
+// origin), with what a ray needs to cross them precomputed once per ray.
+struct Level {
+  double size, inv;  // side [m] and its reciprocal
+  double tdx, tdy;   // ray parameter between two x (y) cell boundaries (∞ when parallel)
+  int nc, nr;
+};
+
+Level make_level(const RayXY& ray, double size, int nc, int nr) {
+  Level l;
+  l.size = size;
+  l.inv = 1.0 / size;
+  l.tdx = ray.sx != 0 ? size * std::abs(ray.idx) : kInf;
+  l.tdy = ray.sy != 0 ? size * std::abs(ray.idy) : kInf;
+  l.nc = nc;
+  l.nr = nr;
+  return l;
+}
+
+// Amanatides–Woo walk over one level's grid along o + t·d for t in [ta, tb].
+// visit(i, j, t_in, t_out) is called for every cell crossed, in order, until it returns
+// true; returns whether it did. The step to the next cell is written without branches
+// (it is a coin toss for the branch predictor); its arithmetic is that of the plain loop.
 template <typename Visit>
-bool walk_grid(const RayXY& ray, double size, int nc, int nr, double ta, double tb, Visit&& visit) {
+bool walk_grid(const RayXY& ray, const Level& lv, double ta, double tb, Visit&& visit) {
   // The cell holding the middle of the first (tiny) piece of the segment: robust when the
   // segment starts exactly on a cell boundary.
   const double tm = ta + 0.5 * std::min(tb - ta, 1e-9);
-  const double inv = 1.0 / size;
-  int i = std::clamp(static_cast<int>(std::floor((ray.ox + tm * ray.dx) * inv)), 0, nc - 1);
-  int j = std::clamp(static_cast<int>(std::floor((ray.oy + tm * ray.dy) * inv)), 0, nr - 1);
+  const double size = lv.size;
+  const int nc = lv.nc, nr = lv.nr;
+  int i = std::clamp(floor_int((ray.ox + tm * ray.dx) * lv.inv), 0, nc - 1);
+  int j = std::clamp(floor_int((ray.oy + tm * ray.dy) * lv.inv), 0, nr - 1);
   double tmx = ray.sx > 0 ? ((i + 1) * size - ray.ox) * ray.idx
                           : (ray.sx < 0 ? (i * size - ray.ox) * ray.idx : kInf);
   double tmy = ray.sy > 0 ? ((j + 1) * size - ray.oy) * ray.idy
                           : (ray.sy < 0 ? (j * size - ray.oy) * ray.idy : kInf);
-  const double tdx = ray.sx != 0 ? size * std::abs(ray.idx) : kInf;
-  const double tdy = ray.sy != 0 ? size * std::abs(ray.idy) : kInf;
+  const double tdx = lv.tdx, tdy = lv.tdy;
   double t = ta;
   for (;;) {
     const double tn = std::max(t, std::min(std::min(tmx, tmy), tb));
     if (visit(i, j, t, tn)) return true;
     if (tn >= tb) return false;
-    if (tmx < tmy) {
-      i += ray.sx;
-      t = tmx;
-      tmx += tdx;
-    } else {
-      j += ray.sy;
-      t = tmy;
-      tmy += tdy;
+    const bool step_x = tmx < tmy;
+    const double tmx_next = tmx + tdx, tmy_next = tmy + tdy;
+    t = step_x ? tmx : tmy;
+    i += step_x ? ray.sx : 0;
+    j += step_x ? 0 : ray.sy;
+    tmx = step_x ? tmx_next : tmx;
+    tmy = step_x ? tmy : tmy_next;
+    if (static_cast<unsigned>(i) >= static_cast<unsigned>(nc) ||
+        static_cast<unsigned>(j) >= static_cast<unsigned>(nr)) {
+      return false;
     }
-    if (i < 0 || j < 0 || i >= nc || j >= nr) return false;
   }
 }
 
@@ -252,17 +294,22 @@ RayHit cast_ray(const HeightField& field, const Eigen::Vector3d& origin,
 
   const double res = field.resolution_m();
   const double inv_res = 1.0 / res;
-  auto below = [&](double ta, double tb, double top) {
-    return std::min(o.z() + ta * d.z(), o.z() + tb * d.z()) <= top + 1e-9;
+  // Whether the ray comes within 1e-9 m of height `top` over [ta, tb]: its lowest point
+  // there is at tb when it descends, at ta otherwise (z is monotonic in t, also after
+  // rounding), so only that end is evaluated.
+  const double oz = o.z(), dz = d.z();
+  const bool descends = dz < 0.0;
+  auto below = [oz, dz, descends](double ta, double tb, double top) {
+    return oz + (descends ? tb : ta) * dz <= top + 1e-9;
   };
 
   // Exact intersection with one bilinear cell over [ta, tb]: with p = o + ta·d and s = t − ta,
   // the local coordinates fx = p.x/res − c + s·d.x/res (likewise fy) make
   // g(s) = z(s) − h(fx, fy) a quadratic in s.
   auto hit_cell = [&](int c, int r, double ta, double tb) {
+    if (!below(ta, tb, field.cell_max(r, c))) return false;
     const double h00 = field.node_height(r, c), h01 = field.node_height(r, c + 1);
     const double h10 = field.node_height(r + 1, c), h11 = field.node_height(r + 1, c + 1);
-    if (!below(ta, tb, std::max(std::max(h00, h01), std::max(h10, h11)))) return false;
     const double za = o.z() + ta * d.z();
     const double px = (o.x() + ta * d.x()) * inv_res - c, py = (o.y() + ta * d.y()) * inv_res - r;
     const double qx = d.x() * inv_res, qy = d.y() * inv_res;
@@ -301,15 +348,18 @@ RayHit cast_ray(const HeightField& field, const Eigen::Vector3d& origin,
   ray.idx = ray.sx != 0 ? 1.0 / d.x() : kInf;
   ray.idy = ray.sy != 0 ? 1.0 / d.y() : kInf;
   const int b = field.block_cells();
+  const Level cells = make_level(ray, res, field.cols() - 1, field.rows() - 1);
+  const Level blocks = make_level(ray, b * res, field.block_cols(), field.block_rows());
+  const Level supers = make_level(ray, b * b * res, field.super_cols(), field.super_rows());
   auto visit_block = [&](int bc, int br, double ta, double tb) {
     if (!below(ta, tb, field.block_max(br, bc))) return false;
-    return walk_grid(ray, res, field.cols() - 1, field.rows() - 1, ta, tb, hit_cell);
+    return walk_grid(ray, cells, ta, tb, hit_cell);
   };
   auto visit_super = [&](int sc, int sr, double ta, double tb) {
     if (!below(ta, tb, field.super_max(sr, sc))) return false;
-    return walk_grid(ray, b * res, field.block_cols(), field.block_rows(), ta, tb, visit_block);
+    return walk_grid(ray, blocks, ta, tb, visit_block);
   };
-  walk_grid(ray, b * b * res, field.super_cols(), field.super_rows(), t0, t1, visit_super);
+  walk_grid(ray, supers, t0, t1, visit_super);
   return out;
 }
 
@@ -333,13 +383,27 @@ void validate(const BeamParams& p) {
   if (!(p.mixed_full_share > 0.0 && p.mixed_full_share <= 0.5)) bad("mixed_full_share", "must lie in (0, 0.5]");
 }
 
-BeamReturn cast_beam(const HeightField& field, const Eigen::Vector3d& origin,
-                     const Eigen::Vector3d& direction, const Eigen::Vector3d& spot_u,
-                     const Eigen::Vector3d& spot_v, const BeamParams& params) {
+namespace {
+
+// What every beam of a scan shares: the footprint and its spread.
+struct Footprint {
+  double tan_half, r_exit;
+  Pattern pattern;
+};
+
+Footprint footprint(const BeamParams& params) {
+  return {std::tan(0.5 * params.divergence_rad), 0.5 * params.exit_diameter_m,
+          footprint_pattern(params.footprint_rays)};
+}
+
+BeamReturn cast_beam_with(const HeightField& field, const Eigen::Vector3d& origin,
+                          const Eigen::Vector3d& direction, const Eigen::Vector3d& spot_u,
+                          const Eigen::Vector3d& spot_v, const BeamParams& params,
+                          const Footprint& fp) {
   const Eigen::Vector3d d = direction.normalized();
-  const double tan_half = std::tan(0.5 * params.divergence_rad);
-  const double r_exit = 0.5 * params.exit_diameter_m;
-  const Pattern pattern = footprint_pattern(params.footprint_rays);
+  const double tan_half = fp.tan_half;
+  const double r_exit = fp.r_exit;
+  const Pattern& pattern = fp.pattern;
 
   struct Echo {
     double range, energy, weight;
@@ -431,6 +495,14 @@ BeamReturn cast_beam(const HeightField& field, const Eigen::Vector3d& origin,
   return out;
 }
 
+}  // namespace
+
+BeamReturn cast_beam(const HeightField& field, const Eigen::Vector3d& origin,
+                     const Eigen::Vector3d& direction, const Eigen::Vector3d& spot_u,
+                     const Eigen::Vector3d& spot_v, const BeamParams& params) {
+  return cast_beam_with(field, origin, direction, spot_u, spot_v, params, footprint(params));
+}
+
 ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last,
                       const MountParams& mount, const std::vector<double>& bearings_rad,
                       const BeamParams& params) {
@@ -443,6 +515,7 @@ ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& l
   out.echo.assign(n, 0);
   out.mixed.assign(n, 0);
   const Eigen::Isometry3d t_br = transform_br(mount);
+  const Footprint fp = footprint(params);
   const double dyaw = angle_diff(last.yaw, first.yaw);
   for (size_t i = 0; i < n; ++i) {
     const double u = n > 1 ? static_cast<double>(i) / static_cast<double>(n - 1) : 0.0;
@@ -459,7 +532,7 @@ ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& l
     const Eigen::Vector3d dir = q.linear() * Eigen::Vector3d(cb, sb, 0.0);
     const Eigen::Vector3d su = q.linear() * Eigen::Vector3d(-sb, cb, 0.0);
     const Eigen::Vector3d sv = q.linear().col(2);
-    const BeamReturn b = cast_beam(field, q.translation(), dir, su, sv, params);
+    const BeamReturn b = cast_beam_with(field, q.translation(), dir, su, sv, params, fp);
     out.range_m[i] = b.range_m;
     out.remission[i] = b.remission;
     out.gap_m[i] = b.gap_m;

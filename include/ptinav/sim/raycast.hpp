@@ -64,6 +64,11 @@ class HeightField {
   /// Material reflectivity of the node nearest to (x, y), in [0, 1]; 0 outside.
   double reflectivity(double x, double y) const;
 
+  /// Highest of the four nodes of cell (r, c) (nodes r…r+1, c…c+1) [m]; no bounds check.
+  double cell_max(int r, int c) const {
+    return cell_max_[static_cast<size_t>(r) * (cols_ - 1) + c];
+  }
+
   /// Highest node of skip block (br, bc) [m], blocks of block_cells() × block_cells() cells.
   double block_max(int br, int bc) const {
     return block_max_[static_cast<size_t>(br) * block_cols_ + bc];
@@ -86,7 +91,7 @@ class HeightField {
   double res_;
   std::vector<float> h_, refl_;
   int block_, block_rows_, block_cols_, super_rows_, super_cols_;
-  std::vector<float> block_max_, super_max_;
+  std::vector<float> cell_max_, block_max_, super_max_;
   double min_h_, max_h_;
 };
 
