@@ -9,6 +9,7 @@
 
 #include "bindings.hpp"
 #include "ptinav/sensor_model.hpp"
+#include "ptinav/sim/lms200.hpp"
 #include "ptinav/sim/p3dx_contact.hpp"
 #include "ptinav/sim/raycast.hpp"
 
@@ -156,6 +157,31 @@ void define_sim(py::module_& m) {
       py::arg("field"), py::arg("first"), py::arg("last"), py::arg("mount"),
       py::arg("bearings"), py::arg("params"),
       "Noise-free echoes of a scan -> (range [m], remission 0..1, echo, mixed, gap [m]).");
+
+  m.def(
+      "sim_lms_scan",
+      [](const sim::HeightField& field, const Pose& first, const Pose& last,
+         const MountParams& mount, const std::vector<double>& bearings,
+         const sim::BeamParams& params, int first_beam, const std::vector<double>& normals,
+         double range_noise_std_m, double max_range_m, bool quantize_mm) {
+        sim::LmsMeasurement s;
+        {
+          py::gil_scoped_release release;
+          const sim::ScanReturns cast = sim::cast_scan(field, first, last, mount, bearings, params);
+          sim::LmsDeviceParams device;
+          device.range_noise_std_m = range_noise_std_m;
+          device.max_range_m = max_range_m;
+          device.quantize_mm = quantize_mm;
+          s = sim::measure_scan(cast, first_beam, normals, device);
+        }
+        return py::make_tuple(to_numpy(s.ranges), to_numpy(s.reflectivity), to_bool_numpy(s.valid),
+                              to_numpy(s.range_mm), to_numpy(s.true_ranges), to_bool_numpy(s.mixed));
+      },
+      py::arg("field"), py::arg("first"), py::arg("last"), py::arg("mount"), py::arg("bearings"),
+      py::arg("params"), py::arg("first_beam"), py::arg("normals"), py::arg("range_noise_std_m"),
+      py::arg("max_range_m"), py::arg("quantize_mm"),
+      "A scan as the LMS 200 reports it (no noise returns), the beams from first_beam on cast "
+      "-> (ranges [m], reflectivity uint8, valid, range_mm uint16, true ranges [m], mixed).");
 
   // The P3-DX's terrain contact (include/ptinav/sim/p3dx_contact.hpp); the geometry is
   // built by python/ptinav/sim/robot.py. Results are tuples (problem, wheel, step_up,

@@ -214,3 +214,48 @@ def test_bad_arguments_are_value_errors_naming_them():
         Lms200Params(max_range_m=9.0)
     with pytest.raises(ValueError, match="terrain"):
         Lms200Model("flat")
+
+
+def _reference_scan(lidar, pose, t, pose_end):
+    """The scan through the NumPy device model (Lms200Model._measure), which the native
+    path (one call for casting and the device side) must reproduce bit for bit."""
+    from ptinav import _core
+    from ptinav.sim.lidar import LMS_N_BEAMS, pose_between
+    end = pose_end
+    if lidar._cast is not None:
+        lo, hi = lidar._cast
+        pose, end = (pose_between(pose, end, lo / (LMS_N_BEAMS - 1)),
+                     pose_between(pose, end, hi / (LMS_N_BEAMS - 1)))
+    r, e, echo, mixed, _ = _core.sim_cast_scan(lidar.terrain._native, pose._native(), end._native(),
+                                               lidar._native_mount, lidar._bearing_list,
+                                               lidar._native_params)
+    if lidar._cast is not None:
+        r, e, echo, mixed = lidar._scatter(r, e, echo, mixed)
+    return lidar._measure(float(t), r, e, echo, mixed)
+
+
+@pytest.mark.parametrize("params, cast", [
+    (Lms200Params(), (15, 165)), (Lms200Params(), None),
+    (Lms200Params(quantize_mm=False, max_range_m=4.0, range_noise_std_m=0.05), (0, 120)),
+])
+def test_the_native_device_model_matches_the_numpy_one(params, cast):
+    scn = Scenario(name="t", world=World(size=(10.0, 8.0), roughness=0.003, seed=4),
+                   start=Start((2.0, 4.0)), goal=Goal((8.0, 4.0)), limits=Limits(10.0),
+                   features=(Box(center=(4.0, 4.0), size=(0.4, 0.5), height=0.3, reflectivity=0.9),
+                             Box(center=(6.5, 4.0), size=(3.0, 8.0), height=0.12)))
+    ground = Terrain.from_scenario(scn)
+    fast = Lms200Model(ground, params=params, seed=9, cast_beams=cast)
+    slow = Lms200Model(ground, params=params, seed=9, cast_beams=cast)
+    rng = np.random.default_rng(2)
+    seen = np.zeros(3, dtype=bool)  # valid, not valid, mixed: all cases met
+    for _ in range(40):
+        a = Pose(rng.uniform(1.0, 3.0), rng.uniform(2.0, 6.0), 0.0975, rng.normal(0, 0.03),
+                 rng.normal(0, 0.03), rng.uniform(-0.6, 0.6))
+        b = Pose(a.x + 0.01, a.y, a.z, a.roll, a.pitch, a.yaw + 0.01)
+        got, want = fast.scan(a, 1.5, pose_end=b), _reference_scan(slow, a, 1.5, b)
+        for name in ("ranges", "reflectivity", "valid", "range_mm", "true_ranges", "mixed", "noise"):
+            g, w = getattr(got, name), getattr(want, name)
+            assert g.dtype == w.dtype and g.shape == w.shape, name
+            np.testing.assert_array_equal(g, w, err_msg=name)
+        seen |= [got.valid.any(), (~got.valid).any(), got.mixed.any()]
+    assert seen.all()

@@ -303,6 +303,19 @@ class Lms200Model:
             pose, end = pose_between(pose, end, lo / (LMS_N_BEAMS - 1)), pose_between(pose, end, hi / (LMS_N_BEAMS - 1))
         first = pose._native()
         last = first if end is pose else end._native()
+        p = self.params
+        if p.noise_return_probability == 0.0:
+            # Casting and the device side in one native call (_measure's arithmetic, see
+            # include/ptinav/sim/lms200.hpp), with the normals drawn here, as _measure does.
+            normals = self.rng.standard_normal(LMS_N_BEAMS)
+            ranges, refl, valid, range_mm, true_ranges, mixed = _core.sim_lms_scan(
+                self.terrain._native, first, last, self._native_mount, self._bearing_list,
+                self._native_params, self._cast[0] if self._cast is not None else 0, normals,
+                p.range_noise_std_m, p.max_range_m, p.quantize_mm)
+            return LmsScan(t=float(t), bearings=self._bearings, ranges=ranges, reflectivity=refl,
+                           valid=valid, range_mm=range_mm, beam_interval_s=p.beam_interval_s,
+                           true_ranges=true_ranges, mixed=mixed,
+                           noise=np.zeros(LMS_N_BEAMS, dtype=bool))
         rng_true, remission, echo, mixed, _gap = _core.sim_cast_scan(
             self.terrain._native, first, last, self._native_mount, self._bearing_list,
             self._native_params)
