@@ -198,10 +198,21 @@ Level make_level(const RayXY& ray, double size, int nc, int nr) {
 
 // Amanatides–Woo walk over one level's grid along o + t·d for t in [ta, tb].
 // visit(i, j, t_in, t_out) is called for every cell crossed, in order, until it returns
-// true; returns whether it did. The step to the next cell is written without branches
-// (it is a coin toss for the branch predictor); its arithmetic is that of the plain loop.
+// true; returns whether it did.
+//
+// Cells that end by t_skip are passed without a visit: the caller guarantees that their
+// visit would return false (the ray is still above everything in them). The walk takes
+// cell boundaries in increasing order of their ray parameter, x and y boundaries each
+// found by repeated addition; so passing the cells that end by t_skip means taking every
+// x boundary and every y boundary up to t_skip, which two short loops do. The state
+// after them (cell, next boundaries, entry parameter) is exactly the one of the full walk,
+// so every later visit gets the same t_in and t_out, bit for bit.
+//
+// The step to the next cell is written without branches (it is a coin toss for the
+// branch predictor); its arithmetic is that of the plain loop.
 template <typename Visit>
-bool walk_grid(const RayXY& ray, const Level& lv, double ta, double tb, Visit&& visit) {
+bool walk_grid(const RayXY& ray, const Level& lv, double ta, double tb, double t_skip,
+               Visit&& visit) {
   // The cell holding the middle of the first (tiny) piece of the segment: robust when the
   // segment starts exactly on a cell boundary.
   const double tm = ta + 0.5 * std::min(tb - ta, 1e-9);
@@ -215,6 +226,25 @@ bool walk_grid(const RayXY& ray, const Level& lv, double ta, double tb, Visit&& 
                           : (ray.sy < 0 ? (j * size - ray.oy) * ray.idy : kInf);
   const double tdx = lv.tdx, tdy = lv.tdy;
   double t = ta;
+  if (t_skip > ta) {
+    if (t_skip >= tb) return false;  // every cell ends by t_skip
+    double last = -kInf;             // the largest boundary taken
+    while (tmx <= t_skip) {
+      last = tmx;
+      tmx += tdx;
+      i += ray.sx;
+    }
+    while (tmy <= t_skip) {
+      last = std::max(last, tmy);
+      tmy += tdy;
+      j += ray.sy;
+    }
+    if (last != -kInf) t = last;
+    if (static_cast<unsigned>(i) >= static_cast<unsigned>(nc) ||
+        static_cast<unsigned>(j) >= static_cast<unsigned>(nr)) {
+      return false;  // the ray left the grid before t_skip
+    }
+  }
   for (;;) {
     const double tn = std::max(t, std::min(std::min(tmx, tmy), tb));
     if (visit(i, j, t, tn)) return true;
@@ -302,6 +332,15 @@ RayHit cast_ray(const HeightField& field, const Eigen::Vector3d& origin,
   auto below = [oz, dz, descends](double ta, double tb, double top) {
     return oz + (descends ? tb : ta) * dz <= top + 1e-9;
   };
+  // Up to which t a descending ray is certainly still above height `top` by more than
+  // below()'s 1e-9 m, so that below(·, t, top) is false: a margin of another 1e-9 m
+  // covers every rounding of the two computations (t ≲ 10 m, |d.z| ≤ 1: errors of order
+  // 1e-15 m). −∞ (nothing to pass) for a ray that does not descend.
+  const bool skips = dz < -1e-12;
+  const double inv_dz = skips ? 1.0 / dz : 0.0;
+  auto skip_until = [oz, inv_dz, skips](double top) {
+    return skips ? ((top + 1e-9) + 1e-9 - oz) * inv_dz : -kInf;
+  };
 
   // Exact intersection with one bilinear cell over [ta, tb]: with p = o + ta·d and s = t − ta,
   // the local coordinates fx = p.x/res − c + s·d.x/res (likewise fy) make
@@ -353,13 +392,13 @@ RayHit cast_ray(const HeightField& field, const Eigen::Vector3d& origin,
   const Level supers = make_level(ray, b * b * res, field.super_cols(), field.super_rows());
   auto visit_block = [&](int bc, int br, double ta, double tb) {
     if (!below(ta, tb, field.block_max(br, bc))) return false;
-    return walk_grid(ray, cells, ta, tb, hit_cell);
+    return walk_grid(ray, cells, ta, tb, skip_until(field.block_max(br, bc)), hit_cell);
   };
   auto visit_super = [&](int sc, int sr, double ta, double tb) {
     if (!below(ta, tb, field.super_max(sr, sc))) return false;
-    return walk_grid(ray, blocks, ta, tb, visit_block);
+    return walk_grid(ray, blocks, ta, tb, skip_until(field.super_max(sr, sc)), visit_block);
   };
-  walk_grid(ray, supers, t0, t1, visit_super);
+  walk_grid(ray, supers, t0, t1, skip_until(field.max_height_m()), visit_super);
   return out;
 }
 
