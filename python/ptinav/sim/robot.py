@@ -433,11 +433,14 @@ class P3dxModel:
         # Sensor state.
         self._enc_scale = 1.0 + p.encoder_scale_std * self.rng.standard_normal(2)
         self._gyro_bias = p.gyro_bias_std_rad_s * self.rng.standard_normal(3)
-        self._wheel_m = np.zeros(2)        # true distance rolled by (left, right) [m]
-        self._wheel_meas_m = np.zeros(2)   # as the encoders count it [m]
+        # Sensor state as Python floats: a few operations per substep, cheaper than on
+        # NumPy arrays of 2 or 3 values and the same IEEE arithmetic.
+        self._enc_scale_f = [float(v) for v in self._enc_scale]
+        self._wheel_m = [0.0, 0.0]         # true distance rolled by (left, right) [m]
+        self._wheel_meas_m = [0.0, 0.0]    # as the encoders count it [m]
         self._t = float(t0)
         self._next_gyro = math.floor(self._t * p.gyro_rate_hz) + 1
-        self._gyro_acc = np.zeros(3)    # ∫ body rate dt since the last gyro sample [rad]
+        self._gyro_acc = [0.0, 0.0, 0.0]  # ∫ body rate dt since the last gyro sample [rad]
         self._gyro_from = self._t       # time of the last gyro sample [s]
         self._next_enc = math.floor(self._t * p.encoder_rate_hz) + 1
 
@@ -502,7 +505,7 @@ class P3dxModel:
     @property
     def encoder_ticks(self) -> Tuple[int, int]:
         """Current cumulative (left, right) encoder ticks."""
-        ticks = np.floor(self._wheel_meas_m * self.params.ticks_per_m)
+        ticks = np.floor(np.array(self._wheel_meas_m) * self.params.ticks_per_m)
         return int(ticks[0]), int(ticks[1])
 
     @property
@@ -619,7 +622,7 @@ class P3dxModel:
         t_start = self._t
         att_old = (self._roll, self._pitch, self._yaw)
         moved = False
-        dist = np.zeros(2)
+        dist_l = dist_r = 0.0
         if not self.halted:
             v = _approach(self._v, v_cmd, rates[0] * h)
             w = _approach(self._omega, omega_cmd, rates[1] * h)
@@ -647,26 +650,31 @@ class P3dxModel:
                 self._x, self._y, self._yaw = x, y, yaw
                 self._z, self._roll, self._pitch = state["z"], state["roll"], state["pitch"]
                 self._v, self._omega = v, w
-                dist = np.array([v_l, v_r]) * h
+                dist_l, dist_r = v_l * h, v_r * h
         if not moved:
             self._v = self._omega = 0.0
         self._t = t_end
         # log(R_oldᵀ R_new) / h, the mean body rate over the substep (_rotation_log).
-        self._rates = np.array(_core.sim_body_rates(*att_old, self._roll, self._pitch, self._yaw, h))
+        rates3 = _core.sim_body_rates(*att_old, self._roll, self._pitch, self._yaw, h)
+        self._rates = np.array(rates3)
+        rx, ry, rz = rates3
 
         # Encoders: the rolled distance, scaled and with random slip (σ ∝ √distance).
-        meas_before = self._wheel_meas_m.copy()
-        self._wheel_m += dist
-        slip = p.slip_noise_m_sqrt_m * np.sqrt(np.abs(dist)) * self.rng.standard_normal(2)
-        self._wheel_meas_m += dist * self._enc_scale + slip
+        wm, wmm, scale = self._wheel_m, self._wheel_meas_m, self._enc_scale_f
+        mb_l, mb_r = wmm
+        wm[0] += dist_l
+        wm[1] += dist_r
+        z = self.rng.standard_normal(2)
+        k = p.slip_noise_m_sqrt_m
+        wmm[0] = mb_l + (dist_l * scale[0] + k * math.sqrt(abs(dist_l)) * float(z[0]))
+        wmm[1] = mb_r + (dist_r * scale[1] + k * math.sqrt(abs(dist_r)) * float(z[1]))
         tpm = p.ticks_per_m
         while self._next_enc / p.encoder_rate_hz <= self._t + 1e-9:
             te = self._next_enc / p.encoder_rate_hz
             u = (te - t_start) / h
-            m = meas_before + u * (self._wheel_meas_m - meas_before)
             e_t.append(te)
-            e_l.append(int(math.floor(m[0] * tpm)))
-            e_r.append(int(math.floor(m[1] * tpm)))
+            e_l.append(int(math.floor((mb_l + u * (wmm[0] - mb_l)) * tpm)))
+            e_r.append(int(math.floor((mb_r + u * (wmm[1] - mb_r)) * tpm)))
             self._next_enc += 1
 
         # Gyro: an integrating rate sensor. Each sample is the mean body rate over its own
@@ -678,15 +686,21 @@ class P3dxModel:
         # random-walk by tenths of a degree within seconds.
         sigma = p.gyro_noise_density * math.sqrt(p.gyro_rate_hz)
         t_prev = t_start
+        acc = self._gyro_acc
+        bx, by, bz = (float(v) for v in self._gyro_bias)
         while self._next_gyro / p.gyro_rate_hz <= self._t + 1e-9:
             ts = self._next_gyro / p.gyro_rate_hz
-            self._gyro_acc += self._rates * max(0.0, ts - t_prev)
-            mean = self._gyro_acc / max(ts - self._gyro_from, 1e-12)
+            dt_acc = max(0.0, ts - t_prev)
+            period = max(ts - self._gyro_from, 1e-12)
+            noise = self.rng.standard_normal(3)
             g_t.append(0.5 * (self._gyro_from + ts))  # the mean belongs to the middle of its period
-            g_w.append(mean + self._gyro_bias + sigma * self.rng.standard_normal(3))
-            self._gyro_acc = np.zeros(3)
+            g_w.append(((acc[0] + rx * dt_acc) / period + bx + sigma * float(noise[0]),
+                        (acc[1] + ry * dt_acc) / period + by + sigma * float(noise[1]),
+                        (acc[2] + rz * dt_acc) / period + bz + sigma * float(noise[2])))
+            acc = [0.0, 0.0, 0.0]
             self._gyro_from = t_prev = ts
             self._next_gyro += 1
-        self._gyro_acc += self._rates * max(0.0, self._t - t_prev)
+        dt_acc = max(0.0, self._t - t_prev)
+        self._gyro_acc = [acc[0] + rx * dt_acc, acc[1] + ry * dt_acc, acc[2] + rz * dt_acc]
         if p.gyro_bias_walk > 0.0:
             self._gyro_bias = self._gyro_bias + p.gyro_bias_walk * math.sqrt(h) * self.rng.standard_normal(3)
