@@ -198,8 +198,26 @@ def map_growth(distance_m: float, checkpoints: int, base: NavigationParams, spee
     return out
 
 
+def simulator_speed(scenario: str = "fig7", seeds=(1, 2, 3)) -> list:
+    """Closed-loop simulator speed (docs/simulator.md, "Speed"): one run per seed, as
+    simulated seconds per CPU second of this process and per wall second."""
+    from ptinav.sim import load_scenario
+    from ptinav.sim.run import run_simulation
+
+    scn = load_scenario(scenario)
+    out = []
+    for seed in seeds:
+        cpu, wall = time.process_time(), time.perf_counter()
+        r = run_simulation(scn, seed=seed, keep_records=False)
+        cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
+        out.append({"scenario": scenario, "seed": int(seed), "sim_s": r.time_s, "cpu_s": cpu,
+                    "wall_s": wall, "sim_per_cpu": r.time_s / cpu, "sim_per_wall": r.time_s / wall,
+                    "reached_goal": r.reached_goal})
+    return out
+
+
 def run_benchmark(cycles: int = 300, reference_windows: int = 20, windows=(31, 55, 101, 151, 201),
-                  distance_m: float = 1000.0, progress: bool = True) -> dict:
+                  distance_m: float = 1000.0, progress: bool = True, sim_seeds=(1, 2, 3)) -> dict:
     """Every section of the benchmark; returns the machine-readable record."""
     from tqdm import tqdm
 
@@ -217,6 +235,8 @@ def run_benchmark(cycles: int = 300, reference_windows: int = 20, windows=(31, 5
     with tqdm(total=n_growth, desc="map growth drive", disable=not progress, leave=False) as bar:
         record["map_growth"] = map_growth(distance_m, 11, base, progress=bar.update)
     record["paper_cycle_budget_us"] = 7 * 13.3e3
+    if sim_seeds:
+        record["simulator"] = simulator_speed("fig7", sim_seeds)
     return record
 
 
@@ -239,4 +259,9 @@ def format_table(record: dict) -> str:
         per = g["map_bytes"] / g["seen_cells"] if g["seen_cells"] else float("nan")
         lines.append(f"{g['distance_m']:10.0f} {g['cycle_median_us']:16.1f} {g['map_bytes'] / 1024:10.0f} "
                      f"{g['seen_cells']:11d} {per:10.1f}")
+    if record.get("simulator"):
+        lines += ["", f"{'simulator':>10s} {'seed':>5s} {'sim s':>7s} {'sim s / CPU s':>14s} {'sim s / wall s':>15s}"]
+        for r in record["simulator"]:
+            lines.append(f"{r['scenario']:>10s} {r['seed']:5d} {r['sim_s']:7.1f} {r['sim_per_cpu']:14.1f} "
+                         f"{r['sim_per_wall']:15.1f}")
     return "\n".join(lines)

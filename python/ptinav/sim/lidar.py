@@ -292,7 +292,7 @@ class Lms200Model:
         if pose_end is not None and not isinstance(pose_end, Pose):
             raise ValueError("pose_end: expected a ptinav.core.Pose or None")
         for p, name in ((pose, "pose"), (pose_end or pose, "pose_end")):
-            if not all(math.isfinite(v) for v in (p.x, p.y, p.z, p.roll, p.pitch, p.yaw)):
+            if not all(map(math.isfinite, (p.x, p.y, p.z, p.roll, p.pitch, p.yaw))):
                 raise ValueError(f"{name}: contains NaN or infinity")
         end = pose if pose_end is None else pose_end
         if self._cast is not None:
