@@ -89,6 +89,10 @@ HeightField::HeightField(int rows, int cols, double resolution_m, std::vector<fl
   // Block (br, bc) covers cells [bc·B, (bc+1)·B) × [br·B, (br+1)·B), hence the nodes up
   // to and including index (bc+1)·B: the bilinear surface of a cell never exceeds its
   // four nodes, so a ray above a block's highest node cannot hit inside the block.
+  level_size_[0] = res_;
+  level_size_[1] = block_ * res_;
+  level_size_[2] = block_ * block_ * res_;
+  for (int k = 0; k < 3; ++k) level_inv_[k] = 1.0 / level_size_[k];
   const int cells_x = cols_ - 1, cells_y = rows_ - 1;
   cell_max_.resize(static_cast<size_t>(cells_y) * cells_x);
   for (int r = 0; r < cells_y; ++r) {
@@ -162,6 +166,28 @@ Eigen::Vector3d HeightField::normal(double x, double y) const {
   return Eigen::Vector3d(-dhdx, -dhdy, 1.0).normalized();
 }
 
+void HeightField::surface(double x, double y, Eigen::Vector3d& normal, double& reflectivity) const {
+  if (!(x >= 0.0 && y >= 0.0 && x <= extent_x_m() && y <= extent_y_m())) {
+    normal = Eigen::Vector3d::UnitZ();
+    reflectivity = 0.0;
+    return;
+  }
+  const double qx = x / res_, qy = y / res_;
+  // The normal, as normal().
+  const int c = std::min(static_cast<int>(qx), cols_ - 2);
+  const int r = std::min(static_cast<int>(qy), rows_ - 2);
+  const double fx = qx - c, fy = qy - r;
+  const double h00 = node_height(r, c), h01 = node_height(r, c + 1);
+  const double h10 = node_height(r + 1, c), h11 = node_height(r + 1, c + 1);
+  const double dhdx = ((1.0 - fy) * (h01 - h00) + fy * (h11 - h10)) / res_;
+  const double dhdy = ((1.0 - fx) * (h10 - h00) + fx * (h11 - h01)) / res_;
+  normal = Eigen::Vector3d(-dhdx, -dhdy, 1.0).normalized();
+  // The material, as reflectivity().
+  const int cn = std::min(round_nonneg_int(qx), cols_ - 1);
+  const int rn = std::min(round_nonneg_int(qy), rows_ - 1);
+  reflectivity = refl_[static_cast<size_t>(rn) * cols_ + cn];
+}
+
 double HeightField::reflectivity(double x, double y) const {
   if (!(x >= 0.0 && y >= 0.0 && x <= extent_x_m() && y <= extent_y_m())) return 0.0;
   const int c = std::min(round_nonneg_int(x / res_), cols_ - 1);
@@ -185,10 +211,10 @@ struct Level {
   int nc, nr;
 };
 
-Level make_level(const RayXY& ray, double size, int nc, int nr) {
+Level make_level(const RayXY& ray, double size, double inv, int nc, int nr) {
   Level l;
   l.size = size;
-  l.inv = 1.0 / size;
+  l.inv = inv;
   l.tdx = ray.sx != 0 ? size * std::abs(ray.idx) : kInf;
   l.tdy = ray.sy != 0 ? size * std::abs(ray.idy) : kInf;
   l.nc = nc;
@@ -322,8 +348,7 @@ RayHit cast_ray(const HeightField& field, const Eigen::Vector3d& origin,
   }
   if (!(t0 <= t1)) return out;
 
-  const double res = field.resolution_m();
-  const double inv_res = 1.0 / res;
+  const double inv_res = field.level_inv(0);  // 1 / res
   // Whether the ray comes within 1e-9 m of height `top` over [ta, tb]: its lowest point
   // there is at tb when it descends, at ta otherwise (z is monotonic in t, also after
   // rounding), so only that end is evaluated.
@@ -371,8 +396,7 @@ RayHit cast_ray(const HeightField& field, const Eigen::Vector3d& origin,
     out.hit = true;
     out.range_m = t_hit;
     out.point = o + t_hit * d;
-    out.normal = field.normal(out.point.x(), out.point.y());
-    out.reflectivity = field.reflectivity(out.point.x(), out.point.y());
+    field.surface(out.point.x(), out.point.y(), out.normal, out.reflectivity);
     return true;
   };
 
@@ -386,10 +410,12 @@ RayHit cast_ray(const HeightField& field, const Eigen::Vector3d& origin,
   ray.sy = d.y() > 0.0 ? 1 : (d.y() < 0.0 ? -1 : 0);
   ray.idx = ray.sx != 0 ? 1.0 / d.x() : kInf;
   ray.idy = ray.sy != 0 ? 1.0 / d.y() : kInf;
-  const int b = field.block_cells();
-  const Level cells = make_level(ray, res, field.cols() - 1, field.rows() - 1);
-  const Level blocks = make_level(ray, b * res, field.block_cols(), field.block_rows());
-  const Level supers = make_level(ray, b * b * res, field.super_cols(), field.super_rows());
+  const Level cells = make_level(ray, field.level_size(0), field.level_inv(0), field.cols() - 1,
+                                 field.rows() - 1);
+  const Level blocks = make_level(ray, field.level_size(1), field.level_inv(1), field.block_cols(),
+                                  field.block_rows());
+  const Level supers = make_level(ray, field.level_size(2), field.level_inv(2), field.super_cols(),
+                                  field.super_rows());
   auto visit_block = [&](int bc, int br, double ta, double tb) {
     if (!below(ta, tb, field.block_max(br, bc))) return false;
     return walk_grid(ray, cells, ta, tb, skip_until(field.block_max(br, bc)), hit_cell);

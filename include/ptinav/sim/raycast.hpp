@@ -64,6 +64,10 @@ class HeightField {
   /// Material reflectivity of the node nearest to (x, y), in [0, 1]; 0 outside.
   double reflectivity(double x, double y) const;
 
+  /// normal(x, y) and reflectivity(x, y) at once (the same values; x/res and y/res
+  /// computed once).
+  void surface(double x, double y, Eigen::Vector3d& normal, double& reflectivity) const;
+
   /// Highest of the four nodes of cell (r, c) (nodes r…r+1, c…c+1) [m]; no bounds check.
   double cell_max(int r, int c) const {
     return cell_max_[static_cast<size_t>(r) * (cols_ - 1) + c];
@@ -86,12 +90,18 @@ class HeightField {
   /// Bilinear height with (x, y) clamped into the field [m].
   double height_clamped(double x, double y) const;
 
+  /// Side [m] of the squares of walk level 0 (cells), 1 (blocks) or 2 (super-blocks),
+  /// and its reciprocal.
+  double level_size(int level) const { return level_size_[level]; }
+  double level_inv(int level) const { return level_inv_[level]; }
+
  private:
   int rows_, cols_;
   double res_;
   std::vector<float> h_, refl_;
   int block_, block_rows_, block_cols_, super_rows_, super_cols_;
   std::vector<float> cell_max_, block_max_, super_max_;
+  double level_size_[3], level_inv_[3];
   double min_h_, max_h_;
 };
 
