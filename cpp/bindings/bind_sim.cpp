@@ -158,10 +158,14 @@ void define_sim(py::module_& m) {
       py::arg("bearings"), py::arg("params"),
       "Noise-free echoes of a scan -> (range [m], remission 0..1, echo, mixed, gap [m]).");
 
+  py::class_<sim::ScanBearings>(m, "_ScanBearings")
+      .def(py::init<std::vector<double>>(), py::arg("bearings"),
+           "Bearings [rad] of a scan with their cosines and sines, for sim_lms_scan.");
+
   m.def(
       "sim_lms_scan",
       [](const sim::HeightField& field, const Pose& first, const Pose& last,
-         const MountParams& mount, const std::vector<double>& bearings,
+         const MountParams& mount, const sim::ScanBearings& bearings,
          const sim::BeamParams& params, int first_beam, const std::vector<double>& normals,
          double range_noise_std_m, double max_range_m, bool quantize_mm) {
         sim::LmsMeasurement s;

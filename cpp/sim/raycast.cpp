@@ -568,11 +568,26 @@ BeamReturn cast_beam(const HeightField& field, const Eigen::Vector3d& origin,
   return cast_beam_with(field, origin, direction, spot_u, spot_v, params, footprint(params));
 }
 
+ScanBearings::ScanBearings(std::vector<double> bearings_rad) : rad(std::move(bearings_rad)) {
+  cos.resize(rad.size());
+  sin.resize(rad.size());
+  for (size_t i = 0; i < rad.size(); ++i) {
+    cos[i] = std::cos(rad[i]);
+    sin[i] = std::sin(rad[i]);
+  }
+}
+
 ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last,
                       const MountParams& mount, const std::vector<double>& bearings_rad,
                       const BeamParams& params) {
+  return cast_scan(field, first, last, mount, ScanBearings(bearings_rad), params);
+}
+
+ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last,
+                      const MountParams& mount, const ScanBearings& bearings,
+                      const BeamParams& params) {
   validate(params);
-  const size_t n = bearings_rad.size();
+  const size_t n = bearings.rad.size();
   ScanReturns out;
   out.range_m.assign(n, 0.0);
   out.remission.assign(n, 0.0);
@@ -593,7 +608,7 @@ ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& l
     p.yaw = first.yaw + u * dyaw;
     // [q_ij] of Eq. 11 for this beam's instant.
     const Eigen::Isometry3d q = transform_nb(p) * t_br;
-    const double cb = std::cos(bearings_rad[i]), sb = std::sin(bearings_rad[i]);
+    const double cb = bearings.cos[i], sb = bearings.sin[i];
     const Eigen::Vector3d dir = q.linear() * Eigen::Vector3d(cb, sb, 0.0);
     const Eigen::Vector3d su = q.linear() * Eigen::Vector3d(-sb, cb, 0.0);
     const Eigen::Vector3d sv = q.linear().col(2);

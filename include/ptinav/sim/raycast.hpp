@@ -195,4 +195,15 @@ ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& l
                       const MountParams& mount, const std::vector<double>& bearings_rad,
                       const BeamParams& params);
 
+/// The bearings of a scan with their cosines and sines, computed once for many scans.
+struct ScanBearings {
+  explicit ScanBearings(std::vector<double> bearings_rad);
+  std::vector<double> rad, cos, sin;
+};
+
+/// cast_scan() with the bearings' cosines and sines computed beforehand (same results).
+ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last,
+                      const MountParams& mount, const ScanBearings& bearings,
+                      const BeamParams& params);
+
 }  // namespace ptinav::sim

@@ -262,6 +262,7 @@ class Lms200Model:
                 raise ValueError(f"cast_beams: must be (first, last) with 0 <= first <= last <= {LMS_N_BEAMS - 1}")
             self._cast = (lo, hi)
             self._bearing_list = self._bearings[lo:hi + 1].tolist()
+        self._native_bearings = _core._ScanBearings(self._bearing_list)
         self._native_mount = mount._native()
         self._native_params = params._native()
 
@@ -309,7 +310,7 @@ class Lms200Model:
             # include/ptinav/sim/lms200.hpp), with the normals drawn here, as _measure does.
             normals = self.rng.standard_normal(LMS_N_BEAMS)
             ranges, refl, valid, range_mm, true_ranges, mixed = _core.sim_lms_scan(
-                self.terrain._native, first, last, self._native_mount, self._bearing_list,
+                self.terrain._native, first, last, self._native_mount, self._native_bearings,
                 self._native_params, self._cast[0] if self._cast is not None else 0, normals,
                 p.range_noise_std_m, p.max_range_m, p.quantize_mm)
             return LmsScan(t=float(t), bearings=self._bearings, ranges=ranges, reflectivity=refl,
