@@ -12,9 +12,11 @@
 /// products are accumulated left to right with fused multiply-adds,
 /// s = a₀b₀, s = fma(a_k, b_k, s), which is what the FMA kernels of OpenBLAS (the BLAS
 /// NumPy links) compute for these small shapes; element-wise NumPy operations are plain
-/// IEEE operations. This file must therefore not be compiled with floating-point
-/// contraction of its own (-ffp-contract=fast together with an FMA target): the
-/// explicit std::fma calls are the only fused operations meant.
+/// IEEE operations. The explicit std::fma calls are the only fused operations meant: the
+/// default build targets baseline x86-64, where the compiler cannot fuse a multiply and
+/// an add of its own; a build for an FMA target (-march=native and the like) must compile
+/// cpp/sim/p3dx_contact.cpp with -ffp-contract=off (tests/python/test_sim_robot.py
+/// would catch the difference).
 ///
 /// This code belongs to the simulator: the navigation core never includes it.
 

@@ -8,7 +8,9 @@
 /// exactly; a step becomes a one-raster-wide steep face). A ray walks the raster cell by
 /// cell and meets each bilinear patch exactly (a quadratic in the range). Two levels of
 /// skip blocks (B × B cells, and B × B of those) hold their highest node, so that the walk
-/// skips every block the ray passes above.
+/// skips every block the ray passes above; each cell's highest node is kept as well, and
+/// the cells a descending ray crosses before it comes down to a block's top are passed
+/// without a visit (docs/simulator.md, "Ray casting (C++)").
 ///
 /// A beam has a footprint: a few sub-rays spread over its spot (exit diameter plus
 /// divergence). Their echoes are combined into one return the way a pulsed time-of-flight

@@ -69,7 +69,8 @@ def _pose_matrix(p: Pose) -> Tuple[np.ndarray, np.ndarray]:
 
 
 def _rotation_log(r: np.ndarray) -> np.ndarray:
-    """Rotation vector of a rotation matrix (axis × angle) [rad]."""
+    """Rotation vector of a rotation matrix (axis × angle) [rad]. The substep's body rates
+    use its native twin (``_core.sim_body_rates``); the tests compare the two."""
     cos_a = max(-1.0, min(1.0, 0.5 * (np.trace(r) - 1.0)))
     a = math.acos(cos_a)
     w = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
