@@ -8,7 +8,9 @@
 /// exactly; a step becomes a one-raster-wide steep face). A ray walks the raster cell by
 /// cell and meets each bilinear patch exactly (a quadratic in the range). Two levels of
 /// skip blocks (B × B cells, and B × B of those) hold their highest node, so that the walk
-/// skips every block the ray passes above.
+/// skips every block the ray passes above; each cell's highest node is kept as well, and
+/// the cells a descending ray crosses before it comes down to a block's top are passed
+/// without a visit (docs/simulator.md, "Ray casting (C++)").
 ///
 /// A beam has a footprint: a few sub-rays spread over its spot (exit diameter plus
 /// divergence). Their echoes are combined into one return the way a pulsed time-of-flight
@@ -64,6 +66,15 @@ class HeightField {
   /// Material reflectivity of the node nearest to (x, y), in [0, 1]; 0 outside.
   double reflectivity(double x, double y) const;
 
+  /// normal(x, y) and reflectivity(x, y) at once (the same values; x/res and y/res
+  /// computed once).
+  void surface(double x, double y, Eigen::Vector3d& normal, double& reflectivity) const;
+
+  /// Highest of the four nodes of cell (r, c) (nodes r…r+1, c…c+1) [m]; no bounds check.
+  double cell_max(int r, int c) const {
+    return cell_max_[static_cast<size_t>(r) * (cols_ - 1) + c];
+  }
+
   /// Highest node of skip block (br, bc) [m], blocks of block_cells() × block_cells() cells.
   double block_max(int br, int bc) const {
     return block_max_[static_cast<size_t>(br) * block_cols_ + bc];
@@ -81,12 +92,18 @@ class HeightField {
   /// Bilinear height with (x, y) clamped into the field [m].
   double height_clamped(double x, double y) const;
 
+  /// Side [m] of the squares of walk level 0 (cells), 1 (blocks) or 2 (super-blocks),
+  /// and its reciprocal.
+  double level_size(int level) const { return level_size_[level]; }
+  double level_inv(int level) const { return level_inv_[level]; }
+
  private:
   int rows_, cols_;
   double res_;
   std::vector<float> h_, refl_;
   int block_, block_rows_, block_cols_, super_rows_, super_cols_;
-  std::vector<float> block_max_, super_max_;
+  std::vector<float> cell_max_, block_max_, super_max_;
+  double level_size_[3], level_inv_[3];
   double min_h_, max_h_;
 };
 
@@ -178,6 +195,17 @@ struct ScanReturns {
 /// @param params        footprint and echo parameters
 ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last,
                       const MountParams& mount, const std::vector<double>& bearings_rad,
+                      const BeamParams& params);
+
+/// The bearings of a scan with their cosines and sines, computed once for many scans.
+struct ScanBearings {
+  explicit ScanBearings(std::vector<double> bearings_rad);
+  std::vector<double> rad, cos, sin;
+};
+
+/// cast_scan() with the bearings' cosines and sines computed beforehand (same results).
+ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last,
+                      const MountParams& mount, const ScanBearings& bearings,
                       const BeamParams& params);
 
 }  // namespace ptinav::sim

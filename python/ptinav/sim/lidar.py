@@ -262,6 +262,7 @@ class Lms200Model:
                 raise ValueError(f"cast_beams: must be (first, last) with 0 <= first <= last <= {LMS_N_BEAMS - 1}")
             self._cast = (lo, hi)
             self._bearing_list = self._bearings[lo:hi + 1].tolist()
+        self._native_bearings = _core._ScanBearings(self._bearing_list)
         self._native_mount = mount._native()
         self._native_params = params._native()
 
@@ -292,7 +293,7 @@ class Lms200Model:
         if pose_end is not None and not isinstance(pose_end, Pose):
             raise ValueError("pose_end: expected a ptinav.core.Pose or None")
         for p, name in ((pose, "pose"), (pose_end or pose, "pose_end")):
-            if not all(math.isfinite(v) for v in (p.x, p.y, p.z, p.roll, p.pitch, p.yaw)):
+            if not all(map(math.isfinite, (p.x, p.y, p.z, p.roll, p.pitch, p.yaw))):
                 raise ValueError(f"{name}: contains NaN or infinity")
         end = pose if pose_end is None else pose_end
         if self._cast is not None:
@@ -303,6 +304,19 @@ class Lms200Model:
             pose, end = pose_between(pose, end, lo / (LMS_N_BEAMS - 1)), pose_between(pose, end, hi / (LMS_N_BEAMS - 1))
         first = pose._native()
         last = first if end is pose else end._native()
+        p = self.params
+        if p.noise_return_probability == 0.0:
+            # Casting and the device side in one native call (_measure's arithmetic, see
+            # include/ptinav/sim/lms200.hpp), with the normals drawn here, as _measure does.
+            normals = self.rng.standard_normal(LMS_N_BEAMS)
+            ranges, refl, valid, range_mm, true_ranges, mixed = _core.sim_lms_scan(
+                self.terrain._native, first, last, self._native_mount, self._native_bearings,
+                self._native_params, self._cast[0] if self._cast is not None else 0, normals,
+                p.range_noise_std_m, p.max_range_m, p.quantize_mm)
+            return LmsScan(t=float(t), bearings=self._bearings, ranges=ranges, reflectivity=refl,
+                           valid=valid, range_mm=range_mm, beam_interval_s=p.beam_interval_s,
+                           true_ranges=true_ranges, mixed=mixed,
+                           noise=np.zeros(LMS_N_BEAMS, dtype=bool))
         rng_true, remission, echo, mixed, _gap = _core.sim_cast_scan(
             self.terrain._native, first, last, self._native_mount, self._bearing_list,
             self._native_params)

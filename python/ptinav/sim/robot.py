@@ -25,6 +25,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from ptinav import _core
 from ptinav.core.sensor_model import Pose
 from ptinav.sim.terrain import Terrain
 
@@ -68,7 +69,8 @@ def _pose_matrix(p: Pose) -> Tuple[np.ndarray, np.ndarray]:
 
 
 def _rotation_log(r: np.ndarray) -> np.ndarray:
-    """Rotation vector of a rotation matrix (axis × angle) [rad]."""
+    """Rotation vector of a rotation matrix (axis × angle) [rad]. The substep's body rates
+    use its native twin (``_core.sim_body_rates``); the tests compare the two."""
     cos_a = max(-1.0, min(1.0, 0.5 * (np.trace(r) - 1.0)))
     a = math.acos(cos_a)
     w = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
@@ -424,15 +426,22 @@ class P3dxModel:
         self._grade_x = np.linspace(-rear, p.body_front_m, 7)  # where the grade is measured
         self._grade_xc = self._grade_x - self._grade_x.mean()    # least-squares slope weights
         self._grade_xc /= float(np.dot(self._grade_xc, self._grade_xc))
+        self._contact = _core._P3dxGeometry(
+            self._centres_b, self._rim_d, self._rim_s, self._drop_all, nw, self._d_c.shape[0],
+            self._grade_x, self._grade_xc, self._body_pts_t[0], self._body_pts_t[1],
+            self._body_pts_t[2], p.max_step_m, p.track_width_m, p.caster_x_m, self._r_c - self._r_w)
 
         # Sensor state.
         self._enc_scale = 1.0 + p.encoder_scale_std * self.rng.standard_normal(2)
         self._gyro_bias = p.gyro_bias_std_rad_s * self.rng.standard_normal(3)
-        self._wheel_m = np.zeros(2)        # true distance rolled by (left, right) [m]
-        self._wheel_meas_m = np.zeros(2)   # as the encoders count it [m]
+        # Sensor state as Python floats: a few operations per substep, cheaper than on
+        # NumPy arrays of 2 or 3 values and the same IEEE arithmetic.
+        self._enc_scale_f = [float(v) for v in self._enc_scale]
+        self._wheel_m = [0.0, 0.0]         # true distance rolled by (left, right) [m]
+        self._wheel_meas_m = [0.0, 0.0]    # as the encoders count it [m]
         self._t = float(t0)
         self._next_gyro = math.floor(self._t * p.gyro_rate_hz) + 1
-        self._gyro_acc = np.zeros(3)    # ∫ body rate dt since the last gyro sample [rad]
+        self._gyro_acc = [0.0, 0.0, 0.0]  # ∫ body rate dt since the last gyro sample [rad]
         self._gyro_from = self._t       # time of the last gyro sample [s]
         self._next_enc = math.floor(self._t * p.encoder_rate_hz) + 1
 
@@ -497,7 +506,7 @@ class P3dxModel:
     @property
     def encoder_ticks(self) -> Tuple[int, int]:
         """Current cumulative (left, right) encoder ticks."""
-        ticks = np.floor(self._wheel_meas_m * self.params.ticks_per_m)
+        ticks = np.floor(np.array(self._wheel_meas_m) * self.params.ticks_per_m)
         return int(ticks[0]), int(ticks[1])
 
     @property
@@ -506,6 +515,25 @@ class P3dxModel:
         return self.params.halt_on_event and (self.collided or self.stalled or self.tipped)
 
     # -- terrain contact ---------------------------------------------------------------
+    # The contact model runs in C++ (include/ptinav/sim/p3dx_contact.hpp), on the geometry
+    # built in __init__; these methods turn its results into the states used here.
+    _WHEEL_NAMES = ("left wheel", "right wheel", "caster")
+
+    def _state(self, result: tuple) -> dict:
+        code, wheel, step_up, tx, ty, z, roll, pitch, grade = result
+        problem = None
+        if code == 1:
+            problem = "a wheel left the terrain"
+        elif code == 2:
+            what = "step up" if step_up else "drop"
+            problem = (f"collided: a {what} of more than {self.params.max_step_m} m under the "
+                       f"{self._WHEEL_NAMES[wheel]}")
+        elif code == 3:
+            problem = "collided: the body left the terrain"
+        elif code == 4:
+            problem = f"collided: the body touches the terrain at ({tx:.2f}, {ty:.2f})"
+        return {"problem": problem, "z": z, "roll": roll, "pitch": pitch, "grade": grade}
+
     def _settle(self, x: float, y: float, yaw: float, v_left: float, v_right: float,
                 roll_guess: float, pitch_guess: float, check_body: bool = True) -> dict:
         """Pose of the robot standing at (x, y, yaw), and what is wrong with it, if anything.
@@ -516,84 +544,27 @@ class P3dxModel:
         A rolling disc whose supporting rim point lies higher than ``max_step_m`` above its
         lowest point meets a step it cannot climb (support ahead of the motion) or drops
         off one (support behind): both are collisions. For planar terrain the result is
-        exact; roll and pitch then follow from the three centres of the rigid body.
+        exact; roll and pitch then follow from the three centres of the rigid body. The
+        grade is the least-squares slope of the terrain along the heading under the body.
         """
-        p = self.params
-        rot = rotation_from_euler(roll_guess, pitch_guess, yaw)
-        bx, bz = rot[:, 0], rot[:, 2]
-        centres = self._centres_b @ rot.T                    # 3 × 3, relative to (x, y, z)
-        own = self._rim_owner
-        d, s = self._rim_d, self._rim_s
-        c, sn = math.cos(yaw), math.sin(yaw)
-        gx = self._grade_x
-        px = np.concatenate([x + centres[own, 0] + d * bx[0] - s * bz[0], x + c * gx])
-        py = np.concatenate([y + centres[own, 1] + d * bx[1] - s * bz[1], y + sn * gx])
-        heights = self.terrain.heights_at(px, py)
-        n_rim = own.shape[0]
-        lift = heights[:n_rim] - (d * bx[2] - s * bz[2])
-        if np.isnan(heights).any():
-            return {"problem": "a wheel left the terrain", "z": 0.0, "roll": 0.0, "pitch": 0.0, "grade": 0.0}
-        # Grade along the heading: least-squares slope of the terrain under the body's length.
-        grade = math.atan(float(np.dot(self._grade_xc, heights[n_rim:])))
-        centre_z = []
-        problem = None
-        for j, (vel, name) in enumerate(zip((v_left, v_right, 0.5 * (v_left + v_right)),
-                                            ("left wheel", "right wheel", "caster"))):
-            sl = self._slices[j]
-            seg = lift[sl]
-            k = int(seg.argmax())
-            centre_z.append(float(seg[k]))
-            climb = float(self._drop_all[sl][k])
-            if problem is None and climb > p.max_step_m and vel != 0.0:
-                what = "step up" if d[sl][k] * vel > 0.0 else "drop"
-                problem = f"collided: a {what} of more than {p.max_step_m} m under the {name}"
-        z_l, z_r, z_c = centre_z
-        z = 0.5 * (z_l + z_r)
-        # Roll from the wheel centres (Δz = track·cos θ·sin φ), pitch from the caster's
-        # centre at body (x_c, 0, r_c − r_w): z_c − z = −x_c sin θ + (r_c − r_w) cos θ cos φ.
-        roll = pitch = 0.0
-        a, b0 = p.caster_x_m, self._r_c - self._r_w
-        for _ in range(4):
-            roll = math.asin(max(-1.0, min(1.0, (z_l - z_r) / (p.track_width_m * math.cos(pitch)))))
-            b = b0 * math.cos(roll)
-            g = -a * math.sin(pitch) + b * math.cos(pitch) - (z_c - z)
-            dg = -a * math.cos(pitch) - b * math.sin(pitch)
-            pitch -= g / dg
-        state = {"problem": problem, "z": z, "roll": roll, "pitch": pitch, "grade": grade}
-        if check_body:
-            self._check_body(state, x, y, yaw)
-        return state
+        return self._state(_core.sim_settle(self.terrain._native, self._contact, x, y, yaw, v_left,
+                                            v_right, roll_guess, pitch_guess, check_body))
 
     def _check_body(self, state: dict, x: float, y: float, yaw: float) -> None:
         """The body underside of a settled state against the terrain (sets its problem)."""
         if state["problem"] is not None:
             return
-        rot = rotation_from_euler(state["roll"], state["pitch"], yaw)
-        body = rot @ self._body_pts_t  # 3 × N, rows contiguous
-        body[0] += x
-        body[1] += y
-        body[2] += state["z"]
-        hb = self.terrain.heights_at(body[0], body[1])
-        if np.isnan(hb).any():
-            state["problem"] = "collided: the body left the terrain"
-        elif (hb > body[2]).any():
-            k = int(np.argmax(hb - body[2]))
-            state["problem"] = (f"collided: the body touches the terrain at ({body[0, k]:.2f}, "
-                                f"{body[1, k]:.2f})")
+        checked = self._state(_core.sim_check_body(self.terrain._native, self._contact, x, y, yaw,
+                                                   state["z"], state["roll"], state["pitch"]))
+        state["problem"] = checked["problem"]
 
     def _settle_converged(self, x, y, yaw, v_left, v_right, roll, pitch, iterations: int = 3,
                           tol: float = 1e-3) -> dict:
         """:meth:`_settle` repeated until the attitude used to place the rims agrees with
         the one found (each pass shrinks the difference about threefold); the body is then
         checked once, at the attitude found."""
-        state = self._settle(x, y, yaw, v_left, v_right, roll, pitch, check_body=False)
-        for _ in range(iterations - 1):
-            if state["problem"] is not None or (abs(state["roll"] - roll) < tol and abs(state["pitch"] - pitch) < tol):
-                break
-            roll, pitch = state["roll"], state["pitch"]
-            state = self._settle(x, y, yaw, v_left, v_right, roll, pitch, check_body=False)
-        self._check_body(state, x, y, yaw)
-        return state
+        return self._state(_core.sim_settle_converged(self.terrain._native, self._contact, x, y, yaw,
+                                                      v_left, v_right, roll, pitch, iterations, tol))
 
     # -- motion --------------------------------------------------------------------------
     def step(self, v_cmd: float, omega_cmd: float, dt: float, *, emergency: bool = False) -> StepResult:
@@ -650,9 +621,9 @@ class P3dxModel:
     def _substep(self, v_cmd, omega_cmd, rates, h, t_end, g_t, g_w, e_t, e_l, e_r) -> None:
         p = self.params
         t_start = self._t
-        r_old = rotation_from_euler(self._roll, self._pitch, self._yaw)
+        att_old = (self._roll, self._pitch, self._yaw)
         moved = False
-        dist = np.zeros(2)
+        dist_l = dist_r = 0.0
         if not self.halted:
             v = _approach(self._v, v_cmd, rates[0] * h)
             w = _approach(self._omega, omega_cmd, rates[1] * h)
@@ -680,26 +651,31 @@ class P3dxModel:
                 self._x, self._y, self._yaw = x, y, yaw
                 self._z, self._roll, self._pitch = state["z"], state["roll"], state["pitch"]
                 self._v, self._omega = v, w
-                dist = np.array([v_l, v_r]) * h
+                dist_l, dist_r = v_l * h, v_r * h
         if not moved:
             self._v = self._omega = 0.0
         self._t = t_end
-        r_new = rotation_from_euler(self._roll, self._pitch, self._yaw)
-        self._rates = _rotation_log(r_old.T @ r_new) / h
+        # log(R_oldᵀ R_new) / h, the mean body rate over the substep (_rotation_log).
+        rates3 = _core.sim_body_rates(*att_old, self._roll, self._pitch, self._yaw, h)
+        self._rates = np.array(rates3)
+        rx, ry, rz = rates3
 
         # Encoders: the rolled distance, scaled and with random slip (σ ∝ √distance).
-        meas_before = self._wheel_meas_m.copy()
-        self._wheel_m += dist
-        slip = p.slip_noise_m_sqrt_m * np.sqrt(np.abs(dist)) * self.rng.standard_normal(2)
-        self._wheel_meas_m += dist * self._enc_scale + slip
+        wm, wmm, scale = self._wheel_m, self._wheel_meas_m, self._enc_scale_f
+        mb_l, mb_r = wmm
+        wm[0] += dist_l
+        wm[1] += dist_r
+        z = self.rng.standard_normal(2)
+        k = p.slip_noise_m_sqrt_m
+        wmm[0] = mb_l + (dist_l * scale[0] + k * math.sqrt(abs(dist_l)) * float(z[0]))
+        wmm[1] = mb_r + (dist_r * scale[1] + k * math.sqrt(abs(dist_r)) * float(z[1]))
         tpm = p.ticks_per_m
         while self._next_enc / p.encoder_rate_hz <= self._t + 1e-9:
             te = self._next_enc / p.encoder_rate_hz
             u = (te - t_start) / h
-            m = meas_before + u * (self._wheel_meas_m - meas_before)
             e_t.append(te)
-            e_l.append(int(math.floor(m[0] * tpm)))
-            e_r.append(int(math.floor(m[1] * tpm)))
+            e_l.append(int(math.floor((mb_l + u * (wmm[0] - mb_l)) * tpm)))
+            e_r.append(int(math.floor((mb_r + u * (wmm[1] - mb_r)) * tpm)))
             self._next_enc += 1
 
         # Gyro: an integrating rate sensor. Each sample is the mean body rate over its own
@@ -711,15 +687,21 @@ class P3dxModel:
         # random-walk by tenths of a degree within seconds.
         sigma = p.gyro_noise_density * math.sqrt(p.gyro_rate_hz)
         t_prev = t_start
+        acc = self._gyro_acc
+        bx, by, bz = (float(v) for v in self._gyro_bias)
         while self._next_gyro / p.gyro_rate_hz <= self._t + 1e-9:
             ts = self._next_gyro / p.gyro_rate_hz
-            self._gyro_acc += self._rates * max(0.0, ts - t_prev)
-            mean = self._gyro_acc / max(ts - self._gyro_from, 1e-12)
+            dt_acc = max(0.0, ts - t_prev)
+            period = max(ts - self._gyro_from, 1e-12)
+            noise = self.rng.standard_normal(3)
             g_t.append(0.5 * (self._gyro_from + ts))  # the mean belongs to the middle of its period
-            g_w.append(mean + self._gyro_bias + sigma * self.rng.standard_normal(3))
-            self._gyro_acc = np.zeros(3)
+            g_w.append(((acc[0] + rx * dt_acc) / period + bx + sigma * float(noise[0]),
+                        (acc[1] + ry * dt_acc) / period + by + sigma * float(noise[1]),
+                        (acc[2] + rz * dt_acc) / period + bz + sigma * float(noise[2])))
+            acc = [0.0, 0.0, 0.0]
             self._gyro_from = t_prev = ts
             self._next_gyro += 1
-        self._gyro_acc += self._rates * max(0.0, self._t - t_prev)
+        dt_acc = max(0.0, self._t - t_prev)
+        self._gyro_acc = [acc[0] + rx * dt_acc, acc[1] + ry * dt_acc, acc[2] + rz * dt_acc]
         if p.gyro_bias_walk > 0.0:
             self._gyro_bias = self._gyro_bias + p.gyro_bias_walk * math.sqrt(h) * self.rng.standard_normal(3)
