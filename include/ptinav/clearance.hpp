@@ -18,7 +18,7 @@
 ///     that the patches see everything under the body and d_s beyond it) and a small
 ///     patch around it (`roughness_patch_half_size`,
 ///     5 × 5 cells) is rough beyond `max_roughness_mm2` (σ/N of Eq. 16: the residual the
-///     plane leaves, whatever the slope): a step of about 4 cm. The small patch tells a
+///     plane leaves, whatever the slope): a step of about 5 cm. The small patch tells a
 ///     step from a ramp's crest, which the TI patch does not: a crest's residual grows
 ///     with the patch's size, a step's does not (docs/clearance.md). Lower steps are
 ///     kept off by the same test, inflated: a ramp's side face grows from nothing at its
@@ -66,7 +66,7 @@ struct ClearanceParams {
   /// Half-width of the band that must be seen ahead of the body (require_seen_under_body) [m]
   double seen_half_width_m = 0.27;
   double max_slope_deg = 14.0;       ///< steepest roll or pitch on a corridor patch (P3-DX grade limit) [deg]
-  double max_roughness_mm2 = 90.0;   ///< roughest small patch under the body, σ/N [mm²]
+  double max_roughness_mm2 = 150.0;  ///< roughest small patch under the body, σ/N [mm²]
   int roughness_patch_half_size = 2; ///< the roughness test's own patch: (2l+1)² cells (5 × 5, 0.4 m) [cells]
   double start_clear_length_m = 3.5; ///< the start's blind zone: this far ahead of the start pose (the map begins about 3.2 m ahead of it) [m]
   double start_clear_half_width_m = 0.4;  ///< … and this far to either side [m]

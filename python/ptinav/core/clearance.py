@@ -56,9 +56,9 @@ class ClearanceParams:
         (14, the P3-DX's grade limit; the conventional TI mode uses the yaw-free slope).
     max_roughness_mm2 : float
         Roughest small patch under the body: σ/N of Eq. 16, the residual its plane leaves
-        whatever its slope [mm²] (90: a step of about 4 cm; on 5 × 5 patches the map's
-        flat ground stays below 65 and the crest of an 18° ramp reaches 92,
-        docs/clearance.md).
+        whatever its slope [mm²] (150: a step of about 5 cm; on 5 × 5 patches the crest
+        of an 18° ramp reads 92, and the map's flat floors up to about 100 where cells
+        alternate by ±1 cm, docs/clearance.md).
     roughness_patch_half_size : int
         The roughness test's own patch, (2l+1)² cells [cells] (2: 5 × 5, 0.4 m). A
         crest's residual grows with the patch, a step's does not, so the small patch tells
@@ -80,7 +80,7 @@ class ClearanceParams:
     require_seen_under_body: bool = False
     seen_half_width_m: float = 0.27
     max_slope_deg: float = 14.0
-    max_roughness_mm2: float = 90.0
+    max_roughness_mm2: float = 150.0
     roughness_patch_half_size: int = 2
     start_clear_length_m: float = 3.5
     start_clear_half_width_m: float = 0.4
