@@ -500,7 +500,8 @@ def benchmark(
             "time_scale": time_scale, "execution": run.execution, "wall_s": run.wall_s}
     summary = write_report(run.rows, run.trajectories, out, scenarios=run.scenarios, meta=meta,
                            save_worlds=save_worlds, time_scale=time_scale,
-                           source=source if source != runner.DEFAULT_SOURCE else None, log=typer.echo)
+                           source=source if source != runner.DEFAULT_SOURCE else None, log=typer.echo,
+                           config=str(config) if config is not None else None)
     verdict = summary["verdict"]
     for mode, v in verdict["by_ti"].items():
         if mode != verdict["judged_ti"]:

@@ -20,7 +20,7 @@ from ptinav import cli
 from ptinav.benchmark import (ROW_COLUMNS, TIMING_COLUMNS, aggregate, make_tasks, plan_benchmark, run_benchmark,
                               run_seed_for, summarize, verdict_of, world_seeds, write_report)
 from ptinav.benchmark import sample_worlds
-from ptinav.benchmark.report import is_failure, percent_floor
+from ptinav.benchmark.report import is_failure, percent_floor, rerun_command
 from ptinav.benchmark.runner import scaled_scenario
 from ptinav.sim import load_scenario
 
@@ -270,6 +270,7 @@ def _free_port() -> int:
     (["--dask", "tcp://127.0.0.1:1", "--jobs", "2"], "exclude each other"),
     (["--source", "ptinav.no_such_module"], "cannot be imported"),
     (["--world", "nowhere", "3"], "unknown family"),
+    (["--config", "/nonexistent/robot.toml"], "robot.toml"),
 ])
 def test_usage_errors_are_one_line_and_exit_2(args, needle, capsys, tmp_path):
     argv = ["benchmark", "--source", SAMPLE, "--n", "2", "--out", str(tmp_path / "out")]
@@ -278,6 +279,21 @@ def test_usage_errors_are_one_line_and_exit_2(args, needle, capsys, tmp_path):
     assert code == 2
     assert "\n" not in err and needle in err and "Traceback" not in err, err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_config_reaches_every_task_and_the_rerun_commands(capsys, tmp_path):
+    cfg = tmp_path / "robot.toml"
+    cfg.write_text("[clearance]\nenabled = true\n\n[search]\nenabled = true\nstall_s = 7.5\n")
+    tasks = plan_benchmark(2, families=["flat"], source=SAMPLE,
+                                  params=cli._navigation_params(cfg))
+    assert all(t.params.clearance.enabled and t.params.search.stall_s == 7.5 for t in tasks)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[clearance]\nmin_free_m = 9.0\n")
+    code = cli.main(["benchmark", "--source", SAMPLE, "--n", "1", "--config", str(bad), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in err and "min_free_m" in err, err
+    row = {"run_seed": 5, "ti": "polar", "family": "flat", "world_seed": 3}
+    assert rerun_command(row, "w.toml", config=str(cfg)).endswith(f"--config {cfg}")
 
 
 def test_a_scheduler_that_does_not_answer_is_a_usage_error(capsys, tmp_path):

@@ -336,9 +336,10 @@ def gallery_name(row: dict) -> str:
 
 
 def rerun_command(row: dict, world_path: Optional[str], source: Optional[str] = None,
-                  time_scale: float = 1.0) -> str:
-    """The command line that re-runs one row."""
-    sim = f"--seed {row['run_seed']} --ti {row['ti']}"
+                  time_scale: float = 1.0, config: Optional[str] = None) -> str:
+    """The command line that re-runs one row (``config``: the robot configuration the
+    benchmark's navigator came from)."""
+    sim = f"--seed {row['run_seed']} --ti {row['ti']}" + (f" --config {config}" if config else "")
     if world_path:
         return f"ptinav sim {world_path} {sim}"
     extra = (f" --source {source}" if source else "") + (f" --time-scale {time_scale:g}" if time_scale != 1.0 else "")
@@ -350,7 +351,8 @@ def rerun_command(row: dict, world_path: Optional[str], source: Optional[str] = 
 def write_report(rows: Sequence[dict], trajectories: Sequence, out: Path, *,
                  scenarios: Optional[Sequence] = None, make_world: Optional[Callable] = None,
                  meta: Optional[dict] = None, save_worlds: str = "failures", time_scale: float = 1.0,
-                 source: Optional[str] = None, log: Optional[Callable[[str], None]] = None) -> dict:
+                 source: Optional[str] = None, log: Optional[Callable[[str], None]] = None,
+                 config: Optional[str] = None) -> dict:
     """Write every output into ``out``; returns the summary (also summary.json).
 
     The gallery and worlds/ need each row's scenario: ``scenarios`` (as the tasks ran
@@ -433,7 +435,7 @@ def write_report(rows: Sequence[dict], trajectories: Sequence, out: Path, *,
             "index": r["index"], "family": r["family"], "world_seed": r["world_seed"],
             "run_seed": r["run_seed"], "ti": r["ti"], "reachable": r["reachable"], "outcome": r["outcome"],
             "event": r["event"], "gallery": f"gallery/{png.name}" if png else None, "world_file": wf,
-            "rerun": rerun_command(r, str(out / wf) if wf else None, source, time_scale),
+            "rerun": rerun_command(r, str(out / wf) if wf else None, source, time_scale, config),
         })
 
     summary = summarize(rows, meta=meta)
