@@ -67,10 +67,8 @@ Clearance::Clearance(const ClearanceParams& params, int sectors, int window_size
   reach_.assign(sectors_, {});
   const double front = params_.body_front_m + params_.safety_margin_m;
   const double core_w = params_.safety_margin_m;
-  // The roughness test's patch reaches l cells beyond its centre: centres within
-  // r + d_s − l·cell of the path find every step under the body and d_s beyond it.
-  const double rough_w = std::max(0.0, params_.body_half_width_m + params_.safety_margin_m -
-                                           params_.roughness_patch_half_size * cell_);
+  // Roughness: patch centres under the body and d_s beyond it.
+  const double rough_w = params_.body_half_width_m + params_.safety_margin_m;
   const double band_w = std::max(core_w, rough_w);
   const double ds = 0.25 * cell_;
   for (int k = 0; k < sectors_; ++k) {
