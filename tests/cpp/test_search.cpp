@@ -29,6 +29,17 @@ Pose at(double x, double y, double yaw = 0.0) {
 
 const std::vector<std::uint8_t> kAllBlocked(72, 1);
 
+// Holds the robot at (x, y, yaw) with every sector blocked until the search is in `mode`;
+// returns the time then.
+double hold_until(GoalSearch& s, SearchMode mode, double x, double y, double yaw, double t) {
+  while (s.mode() != mode && t < 1000.0) {
+    s.target(at(x, y, yaw), t);
+    s.observe(at(x, y, yaw), t, kAllBlocked);
+    t += 0.5;
+  }
+  return t;
+}
+
 }  // namespace
 
 TEST(GoalSearch, SteersAtTheGoalWhileItGains) {
@@ -84,12 +95,7 @@ TEST(GoalSearch, BothLegsThenGiveUp) {
 TEST(GoalSearch, AWallEndsALegEarly) {
   GoalSearch s(on());
   s.reset(0, 0, 0, 0, 10);
-  double t = 0;
-  while (s.mode() == SearchMode::kToGoal) {
-    s.target(at(0, 2, 0.0), t);
-    s.observe(at(0, 2, 0.0), t, kAllBlocked);
-    t += 0.5;
-  }
+  double t = hold_until(s, SearchMode::kSearching, 0, 2, 0.0, 0.0);
   // No gain along the leg for stall_s: the leg ends, the other one begins.
   const double t0 = t;
   while (s.legs_done() == 0 && t < t0 + 30.0) {
@@ -104,12 +110,7 @@ TEST(GoalSearch, AWallEndsALegEarly) {
 TEST(GoalSearch, AnOpeningTowardTheGoalEndsTheLegForNowAndAStallResumesIt) {
   GoalSearch s(on());
   s.reset(0, 0, 0, 0, 10);
-  double t = 0;
-  while (s.mode() == SearchMode::kToGoal) {
-    s.target(at(0, 2, 0.0), t);
-    s.observe(at(0, 2, 0.0), t, kAllBlocked);
-    t += 0.5;
-  }
+  const double t = hold_until(s, SearchMode::kSearching, 0, 2, 0.0, 0.0);
   std::vector<std::uint8_t> open = kAllBlocked;
   for (int k = 16; k <= 20; ++k) open[k] = 0;  // sectors around 90°: the goal's bearing
   s.target(at(1, 2, 0.0), t);
@@ -120,12 +121,7 @@ TEST(GoalSearch, AnOpeningTowardTheGoalEndsTheLegForNowAndAStallResumesIt) {
   EXPECT_EQ(s.mode(), SearchMode::kToGoal);
   EXPECT_EQ(s.target(at(2, 2), t + 6.5).x(), 0.0);  // at the goal again
   // A false opening: another stall resumes the same leg, same side, same origin.
-  double tt = t + 7.0;
-  while (s.mode() == SearchMode::kToGoal) {
-    s.target(at(2, 2.2, 0.0), tt);
-    s.observe(at(2, 2.2, 0.0), tt, kAllBlocked);
-    tt += 0.5;
-  }
+  hold_until(s, SearchMode::kSearching, 2, 2.2, 0.0, t + 7.0);
   EXPECT_EQ(s.side(), -1);
   EXPECT_EQ(s.legs_done(), 0);
 }

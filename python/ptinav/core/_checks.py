@@ -87,3 +87,29 @@ def params_or_default(name: str, value, cls):
     if not isinstance(value, cls):
         raise ValueError(f"{name}: expected {cls.__name__}, got {type(value).__name__}")
     return value
+
+
+def native_params(params, native_cls, validate) -> object:
+    """A frozen parameter dataclass checked field by field (bool, int or finite number, by
+    its annotation) and then by the core's ``validate`` (which names the first bad field),
+    and returned as the compiled core's struct ``native_cls``."""
+    from dataclasses import fields
+
+    cls = type(params).__name__
+    native = native_cls()
+    for f in fields(params):
+        v = getattr(params, f.name)
+        if f.type == "bool":
+            if not isinstance(v, bool):
+                raise ValueError(f"{cls}.{f.name}: must be true or false")
+        elif f.type == "int":
+            if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+                raise ValueError(f"{cls}.{f.name}: must be an integer")
+        elif isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+            raise ValueError(f"{cls}.{f.name}: must be a finite number")
+        setattr(native, f.name, v)
+    try:
+        validate(native)
+    except ValueError as exc:
+        raise ValueError(str(exc)) from None
+    return native

@@ -11,10 +11,10 @@ diagnostics (``CycleDiagnostics.clearance``).
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 from ptinav import _core
+from ptinav.core._checks import native_params
 
 
 @dataclass(frozen=True)
@@ -86,23 +86,7 @@ class ClearanceParams:
     start_clear_half_width_m: float = 0.4
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.type == "bool":
-                if not isinstance(v, bool):
-                    raise ValueError(f"ClearanceParams.{f.name}: must be true or false")
-            elif f.type == "int":
-                if isinstance(v, bool) or not isinstance(v, int):
-                    raise ValueError(f"ClearanceParams.{f.name}: must be an integer")
-            elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"ClearanceParams.{f.name}: must be a finite number")
-        try:
-            _core.validate_clearance_params(self._native())
-        except ValueError as exc:
-            raise ValueError(str(exc)) from None
+        self._native()
 
     def _native(self) -> _core._ClearanceParams:
-        p = _core._ClearanceParams()
-        for f in fields(self):
-            setattr(p, f.name, getattr(self, f.name))
-        return p
+        return native_params(self, _core._ClearanceParams, _core.validate_clearance_params)

@@ -11,9 +11,10 @@ command says ``gave_up`` when the search is exhausted.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 from ptinav import _core
+from ptinav.core._checks import native_params
 
 
 @dataclass(frozen=True)
@@ -48,20 +49,7 @@ class SearchParams:
     target_distance_m: float = 5.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.type == "bool":
-                if not isinstance(v, bool):
-                    raise ValueError(f"SearchParams.{f.name}: must be true or false")
-            elif isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ValueError(f"SearchParams.{f.name}: must be a finite number")
-        try:
-            _core.validate_search_params(self._native())
-        except ValueError as exc:
-            raise ValueError(str(exc)) from None
+        self._native()
 
     def _native(self) -> _core._SearchParams:
-        p = _core._SearchParams()
-        for f in fields(self):
-            setattr(p, f.name, getattr(self, f.name))
-        return p
+        return native_params(self, _core._SearchParams, _core.validate_search_params)
