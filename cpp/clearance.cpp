@@ -26,6 +26,7 @@ void validate(const ClearanceParams& p) {
   require(finite_in(p.safety_margin_m, 0.0, 2.0), "safety_margin_m", "must lie in [0, 2] m");
   require(finite_in(p.body_half_width_m, 0.0, 2.0), "body_half_width_m", "must lie in [0, 2] m");
   require(finite_in(p.body_front_m, 0.0, 2.0), "body_front_m", "must lie in [0, 2] m");
+  require(finite_in(p.pivot_radius_m, 0.0, 2.0), "pivot_radius_m", "must lie in [0, 2] m");
   require(finite_in(p.seen_half_width_m, 0.0, 2.0), "seen_half_width_m", "must lie in [0, 2] m");
   require(finite_in(p.max_slope_deg, 0.0, 89.0), "max_slope_deg", "must lie in [0, 89] deg");
   require(finite_in(p.max_roughness_mm2, 0.0, 1e6), "max_roughness_mm2", "must lie in [0, 1e6] mm²");
@@ -116,6 +117,17 @@ Clearance::Clearance(const ClearanceParams& params, int sectors, int window_size
     for (const auto& kv : swept) rl.push_back(Reach{kv.first.first, kv.first.second, kv.second});
     std::sort(rl.begin(), rl.end(), [](const Reach& p, const Reach& q) { return p.s < q.s; });
   }
+  // The turn-in-place circle.
+  const double seen_r = params_.pivot_radius_m + params_.safety_margin_m;
+  const double rough_r = std::max(0.0, seen_r - params_.roughness_patch_half_size * cell_);
+  const int reach_cells = static_cast<int>(std::ceil(seen_r / cell_));
+  for (int dr = -reach_cells; dr <= reach_cells; ++dr) {
+    for (int dc = -reach_cells; dc <= reach_cells; ++dc) {
+      const double d = std::hypot(dr, dc) * cell_;
+      if (d <= seen_r) pivot_seen_.push_back(Reach{dr + half, dc + half, d});
+      if (d <= rough_r) pivot_rough_.push_back(Reach{dr + half, dc + half, d});
+    }
+  }
 }
 
 double Clearance::corridor_heading_rad(int k) const { return (k + 0.5) * (kTwoPi / sectors_); }
@@ -129,6 +141,8 @@ void Clearance::compute(const Eigen::Ref<const GridD>& elevation, const Eigen::R
   out.blocked.assign(sectors_, 0);
   out.reason.assign(sectors_, kClear);
   out.blocked_sectors = 0;
+  out.pivot_free = true;
+  out.pivot_reason = kClear;
   if (!p.enabled) return;
   const int g = static_cast<int>(elevation.rows());
   if (g != ws_ + 2 * half_patch_ || elevation.cols() != g || seen.rows() != g || seen.cols() != g ||
@@ -204,6 +218,25 @@ void Clearance::compute(const Eigen::Ref<const GridD>& elevation, const Eigen::R
       out.blocked[k] = 1;
       ++out.blocked_sectors;
     }
+  }
+  // A turn in place: the circle the body sweeps must be seen and smooth.
+  for (const Reach& cell : pivot_rough_) {
+    const int i = cell.r * ws_ + cell.c;
+    if (small_cnt[i] >= small_min && std::isfinite(res[i]) && res[i] * 1e6 / small_cnt[i] > p.max_roughness_mm2) {
+      out.pivot_free = false;
+      out.pivot_reason = kStep;
+      return;
+    }
+  }
+  if (!p.require_seen_under_body) return;
+  const int off = half_patch_;
+  for (const Reach& cell : pivot_seen_) {
+    if (seen(cell.r + off, cell.c + off)) continue;
+    const double x = rgc_x_m + (cell.c - half) * cell_, y = rgc_y_m + (cell.r - half) * cell_;
+    if (zone.contains(x, y)) continue;
+    out.pivot_free = false;
+    out.pivot_reason = kUnknown;
+    return;
   }
 }
 

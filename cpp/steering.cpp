@@ -217,6 +217,10 @@ SteeringCommand Steering::step(const Eigen::Ref<const Eigen::VectorXd>& h, const
     cmd.heading_pti = h[k_min];
     const double w_des = clamp_abs(p.heading_gain_per_s * angle_diff(cmd.heading_rad, yaw), p.blocked_turn_rate_radps);
     cmd.omega_radps = std::clamp(w_des, omega_prev_ - max_dw, omega_prev_ + max_dw);
+    if (clearance != nullptr && !clearance->pivot_free) {  // the turn would sweep unseen or rough ground
+      cmd.omega_radps = 0.0;
+      cmd.pivot_blocked = true;
+    }
     cmd.v_mps = 0.0;
     v_prev_ = 0.0;
     omega_prev_ = cmd.omega_radps;
@@ -292,11 +296,18 @@ SteeringCommand Steering::step(const Eigen::Ref<const Eigen::VectorXd>& h, const
     v_des = std::min(v_des, p.max_speed_mps * cmd.distance_to_goal_m / p.slowdown_radius_m);
   }
   const double v = std::clamp(std::clamp(v_des, v_prev_ - max_dv, v_prev_ + max_dv), 0.0, p.max_speed_mps);
+  double w_out = w;
+  // A turn in place (or nearly: slower than pivot_speed_mps) sweeps the body's rear
+  // corners around the RGC; the corridor check says whether that circle is seen and smooth.
+  if (clearance != nullptr && !clearance->pivot_free && v <= p.pivot_speed_mps && w_out != 0.0) {
+    w_out = 0.0;
+    cmd.pivot_blocked = true;
+  }
 
   cmd.v_mps = v;
-  cmd.omega_radps = w;
+  cmd.omega_radps = w_out;
   v_prev_ = v;
-  omega_prev_ = w;
+  omega_prev_ = w_out;
   heading_prev_ = cmd.heading_rad;
   has_heading_prev_ = true;
   return cmd;

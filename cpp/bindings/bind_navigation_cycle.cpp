@@ -34,6 +34,7 @@ py::dict diagnostics_to_dict(const CycleDiagnostics& g) {
   d["clearance_free_m"] = g.clearance.free_m;
   d["clearance_blocked"] = g.clearance.blocked;
   d["clearance_reason"] = g.clearance.reason;
+  d["clearance_pivot_free"] = g.clearance.pivot_free;
   d["search_mode"] = g.search_mode;
   d["search_side"] = g.search_side;
   d["search_legs"] = g.search_legs;

@@ -74,7 +74,8 @@ void define_steering(py::module_& m) {
       .def_readonly("threshold_high", &SteeringCommand::threshold_high)
       .def_readonly("climb_guard_sectors", &SteeringCommand::climb_guard_sectors)
       .def_readonly("clearance_sectors", &SteeringCommand::clearance_sectors)
-      .def_readonly("free_distance_m", &SteeringCommand::free_distance_m);
+      .def_readonly("free_distance_m", &SteeringCommand::free_distance_m)
+      .def_readonly("pivot_blocked", &SteeringCommand::pivot_blocked);
 
   py::class_<Steering>(m, "_Steering")
       .def(py::init<const SteeringParams&>(), py::arg("params"))

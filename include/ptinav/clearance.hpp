@@ -33,6 +33,11 @@
 /// the start pose, which the tilted scanner can never see from there — count as clear
 /// while they stay unseen.
 ///
+/// A turn in place sweeps the body's rear corners through a circle of `pivot_radius_m`
+/// around the RGC: it is allowed only when every cell within that radius plus d_s is seen
+/// (with require_seen_under_body; or in the start zone) and no small patch centred within
+/// it less the patch's reach is rough (`pivot_free`).
+///
 /// A sector whose free distance is shorter than `min_free_m` (or than the distance to
 /// the goal, if that is shorter) is blocked; the steering also limits the speed so that
 /// the robot can stop within the free distance of its own heading.
@@ -58,6 +63,7 @@ struct ClearanceParams {
   double safety_margin_m = 0.08;     ///< d_s: lateral margin beyond the TI patch and the body [m]
   double body_half_width_m = 0.19;   ///< r: half the body's width (P3-DX 0.381 m) [m]
   double body_front_m = 0.19;        ///< how far the body reaches ahead of the RGC (P3-DX) [m]
+  double pivot_radius_m = 0.33;      ///< the body's reach from the RGC when it turns in place (P3-DX rear corners) [m]
   /// Every cell under the body must have been seen before the body gets there (the
   /// fourth test). Off by default: the tilted scanner never sees ground within 3.2 m of
   /// any pose it has held, so the robot could only ever drive straight on
@@ -69,7 +75,7 @@ struct ClearanceParams {
   double max_roughness_mm2 = 150.0;  ///< roughest small patch under the body, σ/N [mm²]
   int roughness_patch_half_size = 2; ///< the roughness test's own patch: (2l+1)² cells (5 × 5, 0.4 m) [cells]
   double start_clear_length_m = 3.5; ///< the start's blind zone: this far ahead of the start pose (the map begins about 3.2 m ahead of it) [m]
-  double start_clear_half_width_m = 0.4;  ///< … and this far to either side [m]
+  double start_clear_half_width_m = 0.45; ///< … and this far to either side and behind (beyond the turn-in-place circle) [m]
 };
 
 /// Checks a parameter set; throws std::invalid_argument naming the bad field.
@@ -92,6 +98,8 @@ struct ClearanceResult {
   std::vector<std::uint8_t> blocked;    ///< 1: d_k shorter than required
   std::vector<std::uint8_t> reason;     ///< what ended d_k: 0 nothing, 1 unknown, 2 slope, 3 roughness (a step)
   int blocked_sectors = 0;
+  bool pivot_free = true;               ///< a turn in place sweeps only seen, smooth ground
+  std::uint8_t pivot_reason = 0;        ///< what forbids it: 1 unseen, 3 roughness
 };
 
 /// The corridor check with its per-sector cell tables (built once per window geometry).
@@ -135,6 +143,7 @@ class Clearance {
   std::vector<std::vector<Cell>> cells_;  // per sector, by increasing s
   std::vector<std::vector<Reach>> reach_;  // per sector, by increasing s: cells that must be seen
   PatchFitter small_;                      // the roughness test's patches
+  std::vector<Reach> pivot_seen_, pivot_rough_;  // the turn-in-place circle: cells that must be seen / smooth
 };
 
 }  // namespace ptinav

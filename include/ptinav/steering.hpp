@@ -99,6 +99,7 @@ struct SteeringCommand {
   int climb_guard_sectors = 0;  ///< sectors the climb guard blocked (that the PTI left free)
   int clearance_sectors = 0;    ///< sectors the corridor check blocked (that the PTI and the guard left free)
   double free_distance_m = -1.0;  ///< the corridor check's free distance along the yaw (−1: no check) [m]
+  bool pivot_blocked = false;     ///< a turn in place was held back: its circle is unseen or rough (stage 6b)
   std::vector<double> candidate_headings_rad;  ///< every candidate direction considered [rad]
   double threshold_low = 0.0;   ///< τ_low used [TI²·m]
   double threshold_high = 0.0;  ///< τ_high used [TI²·m]

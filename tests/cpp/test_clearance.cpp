@@ -160,3 +160,29 @@ TEST(Clearance, ImpossibleParametersAreNamed) {
   p.max_roughness_mm2 = std::nan("");
   EXPECT_THROW(validate(p), std::invalid_argument);
 }
+
+TEST(Clearance, ATurnInPlaceNeedsItsCircleSeenAndSmooth) {
+  World w;
+  ClearanceParams p = on();
+  p.require_seen_under_body = true;
+  EXPECT_TRUE(check(w, 100.0, {}, p).pivot_free);
+  // Unseen ground 0.3 m behind the RGC: inside the 0.41 m circle.
+  World behind;
+  for (int r = 0; r < kG; ++r)
+    for (int c = 0; c < kG; ++c) behind.seen(r, c) = x_of(c) > -0.3;
+  ClearanceResult out = check(behind, 100.0, {}, p);
+  EXPECT_FALSE(out.pivot_free);
+  EXPECT_EQ(out.pivot_reason, 1);
+  EXPECT_TRUE(check(behind, 100.0, {}, on()).pivot_free);  // unseen only counts with require_seen_under_body
+  // A 10 cm box edge 0.25 m beside the RGC.
+  World box;
+  for (int r = 0; r < kG; ++r)
+    for (int c = 0; c < kG; ++c) box.h(r, c) = y_of(r) >= 0.25 ? 0.10 : 0.0;
+  out = check(box, 100.0, {}, p);
+  EXPECT_FALSE(out.pivot_free);
+  EXPECT_EQ(out.pivot_reason, 3);
+  // … but not 0.8 m away.
+  for (int r = 0; r < kG; ++r)
+    for (int c = 0; c < kG; ++c) box.h(r, c) = y_of(r) >= 0.8 ? 0.10 : 0.0;
+  EXPECT_TRUE(check(box, 100.0, {}, p).pivot_free);
+}

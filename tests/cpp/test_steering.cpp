@@ -405,3 +405,37 @@ TEST(DefaultThresholds, TheSpeedFallsToZeroAtAWindowFullOfTheRobotsGradeLimit) {
   const Eigen::VectorXd h = histogram_of([](double x, double) { return std::tan(deg2rad(14.0)) * x; });
   EXPECT_NEAR(h[0] / p.stop_pti, 1.0, 0.03);
 }
+
+TEST(Steering, TheCorridorCheckBlocksSectorsCapsTheSpeedAndHoldsBackATurnInPlace) {
+  Steering s;
+  ClearanceResult c;
+  c.free_m.assign(72, 1.5);
+  c.blocked.assign(72, 0);
+  // The sectors straight ahead are blocked by the check (the PTI leaves them free).
+  for (int k : {70, 71, 0, 1}) c.blocked[k] = 1;
+  SteeringCommand cmd = s.step(free_histogram(), at(0, 0, 0), 10, 0, 0.0933, &c);
+  EXPECT_EQ(cmd.clearance_sectors, 4);
+  EXPECT_DOUBLE_EQ(cmd.v_mps, 0.0);  // its own yaw lies in a blocked sector
+  // Free but short: the speed is held to √(2·a·d).
+  Steering s2;
+  ClearanceResult short_c = c;
+  short_c.blocked.assign(72, 0);
+  short_c.free_m.assign(72, 0.01);
+  double v = 0.0;
+  for (int i = 0; i < 40; ++i) v = s2.step(free_histogram(), at(0, 0, 0), 10, 0, 0.0933, &short_c).v_mps;
+  EXPECT_LE(v, std::sqrt(2.0 * SteeringParams{}.max_accel_mps2 * 0.01) + 1e-12);
+  EXPECT_GT(v, 0.0);
+  // A goal behind the robot asks for a turn in place; an unseen circle holds it back.
+  Steering s3;
+  ClearanceResult no_pivot = short_c;
+  no_pivot.free_m.assign(72, 1.5);
+  no_pivot.pivot_free = false;
+  cmd = s3.step(free_histogram(), at(0, 0, 0), -10, 0, 0.0933, &no_pivot);
+  EXPECT_TRUE(cmd.pivot_blocked);
+  EXPECT_DOUBLE_EQ(cmd.omega_radps, 0.0);
+  EXPECT_DOUBLE_EQ(cmd.v_mps, 0.0);
+  no_pivot.pivot_free = true;
+  cmd = s3.step(free_histogram(), at(0, 0, 0), -10, 0, 0.0933, &no_pivot);
+  EXPECT_FALSE(cmd.pivot_blocked);
+  EXPECT_NE(cmd.omega_radps, 0.0);
+}

@@ -43,6 +43,10 @@ class ClearanceParams:
         How far the body reaches ahead of the RGC [m] (0.19, the P3-DX's). Every cell
         under the body (its width plus d_s) must have been seen before the front (plus
         d_s) gets there: unseen is not free.
+    pivot_radius_m : float
+        How far the body reaches from the RGC when it turns in place [m] (0.33, the
+        P3-DX's rear corners); a turn in place needs that circle plus d_s smooth, and
+        seen with ``require_seen_under_body``.
     require_seen_under_body : bool
         The fourth test: every cell under the body must have been seen before the body
         gets there (False: the tilted scanner never sees the ground within about 3.2 m
@@ -68,7 +72,8 @@ class ClearanceParams:
         start pose and its scan line, so this rectangle ahead of the start pose (and
         ``start_clear_half_width_m`` behind it) counts as clear while unseen; starting
         the robot with clear ground there is its precondition [m] (3.5: the first scans
-        reach the map about 3.2 m ahead of the start pose; 0.4).
+        reach the map about 3.2 m ahead of the start pose; 0.45, beyond the turn-in-place
+        circle).
     """
 
     enabled: bool = False
@@ -77,13 +82,14 @@ class ClearanceParams:
     safety_margin_m: float = 0.08
     body_half_width_m: float = 0.19
     body_front_m: float = 0.19
+    pivot_radius_m: float = 0.33
     require_seen_under_body: bool = False
     seen_half_width_m: float = 0.27
     max_slope_deg: float = 14.0
     max_roughness_mm2: float = 150.0
     roughness_patch_half_size: int = 2
     start_clear_length_m: float = 3.5
-    start_clear_half_width_m: float = 0.4
+    start_clear_half_width_m: float = 0.45
 
     def __post_init__(self) -> None:
         self._native()

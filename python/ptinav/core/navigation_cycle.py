@@ -315,5 +315,6 @@ def _diagnostics(d: dict) -> CycleDiagnostics:
         timings={k: float(d[f"{k}_s"]) for k in _TIMINGS},
         clearance={"free_m": np.asarray(d["clearance_free_m"], dtype=np.float64),
                    "blocked": np.asarray(d["clearance_blocked"], dtype=bool),
-                   "reason": np.asarray(d["clearance_reason"], dtype=np.int8)},
+                   "reason": np.asarray(d["clearance_reason"], dtype=np.int8),
+                   "pivot_free": bool(d["clearance_pivot_free"])},
         search={"mode": int(d["search_mode"]), "side": int(d["search_side"]), "legs": int(d["search_legs"])})

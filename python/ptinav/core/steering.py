@@ -133,6 +133,9 @@ class SteeringCommand:
         Within the goal tolerance: v = ω = 0.
     blocked : bool
         No free sector: v = 0 (turning slowly in place toward the least-blocked sector).
+    pivot_blocked : bool
+        A turn in place was held back (ω = 0): the circle the body would sweep is unseen
+        or rough (docs/clearance.md).
     gave_up : bool
         The navigator's search (docs/search.md) is exhausted: v = ω = 0, the task failed.
     winning_valley : int
@@ -175,6 +178,7 @@ class SteeringCommand:
     clearance_sectors: int = 0
     free_distance_m: float = -1.0
     gave_up: bool = False
+    pivot_blocked: bool = False
 
     @classmethod
     def _from_native(cls, c) -> "SteeringCommand":
@@ -189,7 +193,7 @@ class SteeringCommand:
             threshold_low=c.threshold_low, threshold_high=c.threshold_high,
             climb_guard_sectors=int(c.climb_guard_sectors),
             clearance_sectors=int(c.clearance_sectors), free_distance_m=float(c.free_distance_m),
-            gave_up=bool(c.gave_up))
+            gave_up=bool(c.gave_up), pivot_blocked=bool(c.pivot_blocked))
 
 
 class Steering:
