@@ -220,6 +220,7 @@ void Clearance::compute(const Eigen::Ref<const GridD>& elevation, const Eigen::R
     }
   }
   // A turn in place: the circle the body sweeps must be seen and smooth.
+  if (!p.check_pivot) return;
   for (const Reach& cell : pivot_rough_) {
     const int i = cell.r * ws_ + cell.c;
     if (small_cnt[i] >= small_min && std::isfinite(res[i]) && res[i] * 1e6 / small_cnt[i] > p.max_roughness_mm2) {

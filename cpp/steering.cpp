@@ -299,14 +299,16 @@ SteeringCommand Steering::step(const Eigen::Ref<const Eigen::VectorXd>& h, const
   double w_out = w;
   // A turn in place (or nearly: slower than pivot_speed_mps) sweeps the body's rear
   // corners around the RGC; the corridor check says whether that circle is seen and smooth.
+  double v_out = v;
   if (clearance != nullptr && !clearance->pivot_free && v <= p.pivot_speed_mps && w_out != 0.0) {
-    w_out = 0.0;
+    w_out = 0.0;  // and no creeping on: the robot wanted to turn, not to go straight
+    v_out = 0.0;
     cmd.pivot_blocked = true;
   }
 
-  cmd.v_mps = v;
+  cmd.v_mps = v_out;
   cmd.omega_radps = w_out;
-  v_prev_ = v;
+  v_prev_ = v_out;
   omega_prev_ = w_out;
   heading_prev_ = cmd.heading_rad;
   has_heading_prev_ = true;

@@ -20,6 +20,7 @@ void define_clearance(py::module_& m) {
       .def_readwrite("body_half_width_m", &ClearanceParams::body_half_width_m)
       .def_readwrite("body_front_m", &ClearanceParams::body_front_m)
       .def_readwrite("pivot_radius_m", &ClearanceParams::pivot_radius_m)
+      .def_readwrite("check_pivot", &ClearanceParams::check_pivot)
       .def_readwrite("require_seen_under_body", &ClearanceParams::require_seen_under_body)
       .def_readwrite("seen_half_width_m", &ClearanceParams::seen_half_width_m)
       .def_readwrite("max_slope_deg", &ClearanceParams::max_slope_deg)

@@ -64,6 +64,9 @@ struct ClearanceParams {
   double body_half_width_m = 0.19;   ///< r: half the body's width (P3-DX 0.381 m) [m]
   double body_front_m = 0.19;        ///< how far the body reaches ahead of the RGC (P3-DX) [m]
   double pivot_radius_m = 0.33;      ///< the body's reach from the RGC when it turns in place (P3-DX rear corners) [m]
+  /// Check the turn-in-place circle (off by default: on 90 generated worlds it cost more
+  /// goals than it saved, docs/clearance.md)
+  bool check_pivot = false;
   /// Every cell under the body must have been seen before the body gets there (the
   /// fourth test). Off by default: the tilted scanner never sees ground within 3.2 m of
   /// any pose it has held, so the robot could only ever drive straight on

@@ -165,6 +165,7 @@ TEST(Clearance, ATurnInPlaceNeedsItsCircleSeenAndSmooth) {
   World w;
   ClearanceParams p = on();
   p.require_seen_under_body = true;
+  p.check_pivot = true;
   EXPECT_TRUE(check(w, 100.0, {}, p).pivot_free);
   // Unseen ground 0.3 m behind the RGC: inside the 0.41 m circle.
   World behind;
@@ -173,7 +174,10 @@ TEST(Clearance, ATurnInPlaceNeedsItsCircleSeenAndSmooth) {
   ClearanceResult out = check(behind, 100.0, {}, p);
   EXPECT_FALSE(out.pivot_free);
   EXPECT_EQ(out.pivot_reason, 1);
-  EXPECT_TRUE(check(behind, 100.0, {}, on()).pivot_free);  // unseen only counts with require_seen_under_body
+  ClearanceParams seen_off = p;
+  seen_off.require_seen_under_body = false;
+  EXPECT_TRUE(check(behind, 100.0, {}, seen_off).pivot_free);  // unseen only counts with require_seen_under_body
+  EXPECT_TRUE(check(behind, 100.0, {}, on()).pivot_free);      // and the circle only with check_pivot
   // A 10 cm box edge 0.25 m beside the RGC.
   World box;
   for (int r = 0; r < kG; ++r)

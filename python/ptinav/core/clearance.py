@@ -47,6 +47,9 @@ class ClearanceParams:
         How far the body reaches from the RGC when it turns in place [m] (0.33, the
         P3-DX's rear corners); a turn in place needs that circle plus d_s smooth, and
         seen with ``require_seen_under_body``.
+    check_pivot : bool
+        Check that circle at all (False: on 90 generated worlds it cost more goals than it
+        saved, docs/clearance.md).
     require_seen_under_body : bool
         The fourth test: every cell under the body must have been seen before the body
         gets there (False: the tilted scanner never sees the ground within about 3.2 m
@@ -83,6 +86,7 @@ class ClearanceParams:
     body_half_width_m: float = 0.19
     body_front_m: float = 0.19
     pivot_radius_m: float = 0.33
+    check_pivot: bool = False
     require_seen_under_body: bool = False
     seen_half_width_m: float = 0.27
     max_slope_deg: float = 14.0
