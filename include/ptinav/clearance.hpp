@@ -78,7 +78,7 @@ struct ClearanceParams {
   double max_roughness_mm2 = 150.0;  ///< roughest small patch under the body, σ/N [mm²]
   int roughness_patch_half_size = 2; ///< the roughness test's own patch: (2l+1)² cells (5 × 5, 0.4 m) [cells]
   double start_clear_length_m = 3.5; ///< the start's blind zone: this far ahead of the start pose (the map begins about 3.2 m ahead of it) [m]
-  double start_clear_half_width_m = 0.45; ///< … and this far to either side and behind (beyond the turn-in-place circle) [m]
+  double start_clear_half_width_m = 0.4;  ///< … and this far to either side and behind [m]
 };
 
 /// Checks a parameter set; throws std::invalid_argument naming the bad field.

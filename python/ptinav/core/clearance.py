@@ -75,8 +75,8 @@ class ClearanceParams:
         start pose and its scan line, so this rectangle ahead of the start pose (and
         ``start_clear_half_width_m`` behind it) counts as clear while unseen; starting
         the robot with clear ground there is its precondition [m] (3.5: the first scans
-        reach the map about 3.2 m ahead of the start pose; 0.45, beyond the turn-in-place
-        circle).
+        reach the map about 3.2 m ahead of the start pose; 0.4; with ``check_pivot``
+        it should exceed the turn-in-place circle, 0.41 m).
     """
 
     enabled: bool = False
@@ -93,7 +93,7 @@ class ClearanceParams:
     max_roughness_mm2: float = 150.0
     roughness_patch_half_size: int = 2
     start_clear_length_m: float = 3.5
-    start_clear_half_width_m: float = 0.45
+    start_clear_half_width_m: float = 0.4
 
     def __post_init__(self) -> None:
         self._native()
