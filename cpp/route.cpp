@@ -547,18 +547,79 @@ void RoutePlanner::follow(const Pose& pose) {
   if (start < 0) return;
   state_.has_route = true;
   state_.cost_m = best;
-  // Walk the way until lookahead_m from the robot.
+  // Walk the way up to lookahead_m from the robot, and aim at the farthest point of it
+  // the robot's centre reaches in a straight line (visible()): a way that turns, onto a
+  // ramp at its foot say, is not cut short across the cells closed beside it.
+  const Eigen::Vector2d from(pose.x, pose.y);
   std::int32_t i = start;
+  bool aims_at_goal = false;
   for (int steps = 0; steps < ni_ * nj_; ++steps) {
-    const Eigen::Vector2d at((pi0_ + i % ni_ + 0.5) * plan_cell_, (pj0_ + i / ni_ + 0.5) * plan_cell_);
-    state_.target = at;
-    if (next_[i] < 0) {  // the goal's cell: the goal itself
-      state_.target = Eigen::Vector2d(goal_x_, goal_y_);
-      return;
+    const bool last = next_[i] < 0;  // the goal's cell: the goal itself
+    const Eigen::Vector2d at = last ? Eigen::Vector2d(goal_x_, goal_y_)
+                                    : Eigen::Vector2d((pi0_ + i % ni_ + 0.5) * plan_cell_,
+                                                      (pj0_ + i / ni_ + 0.5) * plan_cell_);
+    if (i == start || visible(from, at)) {
+      state_.target = at;
+      aims_at_goal = last;
     }
-    if (std::hypot(at.x() - pose.x, at.y() - pose.y) >= p_.lookahead_m) return;
+    if (last || (at - from).norm() >= p_.lookahead_m) break;
     i = next_[i];
   }
+  // The steering reads the target's direction, and its distance as the goal's (it slows
+  // within slowdown_radius_m and stops within goal_tolerance_m of it): a point of the way
+  // is put lookahead_m out along its direction.
+  const Eigen::Vector2d aim = state_.target - from;
+  if (!aims_at_goal && aim.norm() > 1e-9 && aim.norm() < p_.lookahead_m) {
+    state_.target = from + aim * (p_.lookahead_m / aim.norm());
+  }
+}
+
+bool RoutePlanner::visible(const Eigen::Vector2d& from, const Eigen::Vector2d& to) const {
+  const Eigen::Vector2d d = to - from;
+  const double len = d.norm();
+  if (len < 1e-9) return true;
+  const Eigen::Vector2d u = d / len;
+  // The move of the stencil nearest the segment's heading: its bit in dirs_ says whether
+  // a sloped cell lets the robot drive that way.
+  int move = 0;
+  double best = -2.0;
+  for (int k = 0; k < 16; ++k) {
+    const double c = (kMoves[k].di * u.x() + kMoves[k].dj * u.y()) / std::hypot(kMoves[k].di, kMoves[k].dj);
+    if (c > best) {
+      best = c;
+      move = k;
+    }
+  }
+  const int samples = static_cast<int>(std::ceil(len / (0.25 * plan_cell_)));
+  bool left_start = false;  // the robot may stand in a closed cell (beside a curb): leaving it is fine
+  std::int32_t prev = -1;
+  for (int s = 0; s <= samples; ++s) {
+    const Eigen::Vector2d q = from + d * (static_cast<double>(s) / samples);
+    const int c = static_cast<int>(std::floor(q.x() / plan_cell_)) - pi0_;
+    const int r = static_cast<int>(std::floor(q.y() / plan_cell_)) - pj0_;
+    if (c < 0 || r < 0 || c >= ni_ || r >= nj_) return false;
+    const std::int32_t k = r * ni_ + c;
+    if (k == prev) continue;
+    const std::uint8_t kind = kind_[k];
+    if (kind == kObstacle) return false;
+    if (kind == kClosed) {
+      if (left_start) return false;
+    } else {
+      left_start = true;
+      if (kind == kSeen && !(dirs_[k] >> move & 1u)) return false;
+    }
+    // Onto or off a ramp only within 45° of its fall line, as the way itself (replan()).
+    if (prev >= 0 && kind_[prev] != kClosed && kind != kClosed) {
+      const bool sp = fall_[2 * prev] != 0.0f || fall_[2 * prev + 1] != 0.0f;
+      const bool sk = fall_[2 * k] != 0.0f || fall_[2 * k + 1] != 0.0f;
+      if (sp != sk) {
+        const std::int32_t w = sk ? k : prev;
+        if (std::abs(fall_[2 * w] * u.x() + fall_[2 * w + 1] * u.y()) < kCos45) return false;
+      }
+    }
+    prev = k;
+  }
+  return true;
 }
 
 }  // namespace ptinav

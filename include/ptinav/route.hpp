@@ -134,6 +134,11 @@ class RoutePlanner {
   double plan_cell_m() const { return plan_cell_; }
 
  private:
+  // Whether the robot's centre drives the straight segment from → to (navigation frame)
+  // through the plan cells as the way would: no obstacle, no closed cell once out of those
+  // it starts in, sloped cells only in their allowed directions, ramps entered and left
+  // within 45° of their fall line.
+  bool visible(const Eigen::Vector2d& from, const Eigen::Vector2d& to) const;
   void replan(const TerrainMap& map, const Pose& pose);
   void follow(const Pose& pose);
   std::int64_t key(int pi, int pj) const;
