@@ -58,7 +58,7 @@ MixedPixelStats filter_mixed_pixels(const Eigen::Ref<const Eigen::VectorXd>& ref
 
   const double threshold = params.reflectivity_threshold;
   MixedPixelStats stats;
-  bool have_left = false;  // a segment ends right before the current run (SPEC §4)
+  bool have_left = false;  // a segment ends right before the current run
   double left_value = 0.0;
 
   Eigen::Index i = 0;
@@ -94,7 +94,8 @@ MixedPixelStats filter_mixed_pixels(const Eigen::Ref<const Eigen::VectorXd>& ref
     for (Eigen::Index j = a; j < b; ++j) {
       ++stats.isolated;
       const double rho = reflectivity[j];
-      // Removed when it differs on every side that exists, and some side exists (SPEC §4).
+      // Removed when it differs on every side that exists, and some side exists
+      // (docs/scan-preprocessing.md, "Mixed-pixel and noise removal").
       const bool differs_left = !have_left || std::fabs(rho - left_value) > threshold;
       const bool differs_right = !have_right || std::fabs(rho - right_value) > threshold;
       const bool removed = (have_left || have_right) && differs_left && differs_right;

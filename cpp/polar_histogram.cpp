@@ -1,4 +1,4 @@
-// Stage 6 — the polar traversability index histogram (paper §6, Eqs. 17–20, SPEC §7).
+// Stage 6 — the polar traversability index histogram (paper §6, Eqs. 17–20).
 #include "ptinav/polar_histogram.hpp"
 
 #include <algorithm>
@@ -84,7 +84,7 @@ PolarHistogram::PolarHistogram(const PolarHistogramParams& params, const Travers
   sum_.assign(n, 0.0);
   known_.assign(n, 0.0);
   wcall_.assign(n, 0.0);
-  // Per-cell heading tables: the cell's TI is evaluated at ρ_k of its sector (SPEC §7).
+  // Per-cell heading tables: the cell's TI is evaluated at ρ_k of its sector (the polar TI).
   std::vector<double> cos_k(n), sin_k(n);
   for (int k = 0; k < n; ++k) {
     cos_k[k] = std::cos(sector_heading_rad(k));

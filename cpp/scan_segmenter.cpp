@@ -13,7 +13,7 @@ void require(bool ok, const char* field, const char* rule) {
 }
 
 // Closes the process [start, end): a segment if long enough, isolated points otherwise
-// (SPEC §3). Returns the next segment index.
+// (paper §4.1). Returns the next segment index.
 int close_process(Eigen::Ref<Eigen::VectorXi>& labels, Eigen::Index start, Eigen::Index end,
                   int min_points, int next_segment) {
   const int32_t label = (end - start >= min_points) ? next_segment : kIsolated;
@@ -57,7 +57,7 @@ int segment_scan(const Eigen::Ref<const Eigen::VectorXd>& ranges_m,
   for (Eigen::Index i = 0; i < n; ++i) {
     const double z = ranges_m[i];
     if (!valid[i] || !std::isfinite(z) || !(z > 0.0)) {
-      // An invalid return ends the process and is dropped (SPEC §3).
+      // An invalid return ends the process and is dropped (docs/scan-preprocessing.md, decision 1).
       if (count > 0) segments = close_process(labels, start, i, min_points, segments);
       count = 0;
       labels[i] = kInvalid;
@@ -83,7 +83,8 @@ int segment_scan(const Eigen::Ref<const Eigen::VectorXd>& ranges_m,
     if (joins) {
       ++count;
     } else {
-      // The process ends at the previous return; this one starts the next (SPEC §3).
+      // The process ends at the previous return; this one starts the next
+      // (paper §4.1; docs/scan-preprocessing.md, decision 3).
       segments = close_process(labels, start, i, min_points, segments);
       start = i;
       count = 1;

@@ -8,7 +8,7 @@ namespace ptinav {
 Eigen::Isometry3d transform_br(const MountParams& mount) {
   Eigen::Isometry3d t_bs = Eigen::Isometry3d::Identity();
   t_bs.translation() << mount.bracket_x_m, 0.0, mount.bracket_z_m;
-  // Positive rotation about y tips x toward −z: nose down in REP-103 (SPEC §2).
+  // Positive rotation about y tips x toward −z: nose down in REP-103 (docs/conventions.md).
   Eigen::Isometry3d t_sl(Eigen::AngleAxisd(mount.tilt_rad, Eigen::Vector3d::UnitY()));
   Eigen::Isometry3d t_lr = Eigen::Isometry3d::Identity();
   t_lr.translation() << mount.receiver_x_m, 0.0, mount.receiver_z_m;

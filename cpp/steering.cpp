@@ -1,4 +1,4 @@
-// Stage 7 — steering from the PTI histogram (paper §6 and ref. [14]; SPEC §7).
+// Stage 7 — steering from the PTI histogram (paper §6 and ref. [14]; docs/steering.md).
 #include "ptinav/steering.hpp"
 
 #include <algorithm>
@@ -106,8 +106,8 @@ std::vector<Valley> find_valleys(const std::vector<std::uint8_t>& blocked) {
 }
 
 double climb_on_own_plane(const Pose& pose, double heading_rad) {
-  // n = R_nb·e_z with R_nb = Rz(ψ)·Ry(θ)·Rx(φ) (SPEC §1); pitch on the plane at heading ρ:
-  // θ(ρ) = atan2(n·f, n_z), f = (cos ρ, sin ρ, 0) (SPEC §6); climbing is θ < 0.
+  // n = R_nb·e_z with R_nb = Rz(ψ)·Ry(θ)·Rx(φ) (docs/conventions.md); pitch on the plane at
+  // heading ρ: θ(ρ) = atan2(n·f, n_z), f = (cos ρ, sin ρ, 0) (Eq. 15, exact); climbing is θ < 0.
   const double cr = std::cos(pose.roll), sr = std::sin(pose.roll);
   const double cp = std::cos(pose.pitch), sp = std::sin(pose.pitch);
   const double cy = std::cos(pose.yaw), sy = std::sin(pose.yaw);

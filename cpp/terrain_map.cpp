@@ -319,7 +319,7 @@ RegistrationStats TerrainMap::register_scan(const Pose& pose, const Pose& previo
   return register_scan(pose, previous_pose, mount, ranges_m, bearings_rad, all);
 }
 
-// The certainty-assisted filter (paper ref. [10], SPEC §5; thresholds in
+// The certainty-assisted filter (paper §4.2 and ref. [10]; thresholds in
 // docs/terrain-map.md). A seen cell is noise when
 //   (1) at least filter_min_neighbours of its 8 neighbours are seen,
 //   (2) it stands out from every seen neighbour: h − h_n > dz for all of them (a spike),

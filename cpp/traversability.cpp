@@ -1,4 +1,4 @@
-// Stage 5 — terrain traversability analysis (paper §5, Eqs. 15–16, SPEC §6).
+// Stage 5 — terrain traversability analysis (paper §5, Eqs. 15–16).
 #include "ptinav/traversability.hpp"
 
 #include <algorithm>
@@ -21,7 +21,7 @@ namespace ptinav {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kM2ToMm2 = 1.0e6;  // σ enters Eq. 16 in mm² (SPEC §6)
+constexpr double kM2ToMm2 = 1.0e6;  // σ enters Eq. 16 in mm² (docs/traversability.md)
 
 // Newton iterations run for every patch in the batch solve, after the first step
 // λ1 = det/c1: enough for λ_min/λ_mid up to ≈ 0.02 (patches across a curb).
@@ -430,7 +430,7 @@ void ti_batch(const PatchFitter& fit, const double* cy, const double* sy, int st
 }
 
 void orient_up(Eigen::Vector3d& n) {
-  // n_z ≥ 0 (SPEC §6); a vertical plane is oriented by n_y ≥ 0, then n_x ≥ 0.
+  // n_z ≥ 0 (docs/traversability.md); a vertical plane is oriented by n_y ≥ 0, then n_x ≥ 0.
   const bool flip = n.z() < 0.0 || (n.z() == 0.0 && (n.y() < 0.0 || (n.y() == 0.0 && n.x() < 0.0)));
   if (flip) n = -n;
 }
@@ -497,7 +497,7 @@ PlaneFit fit_plane(const Eigen::Ref<const Points3>& points) {
   const Eigen::Index n = points.rows();
   if (n < 3) throw std::invalid_argument("fit_plane: needs at least 3 points, got " + std::to_string(n));
   if (!points.allFinite()) throw std::invalid_argument("fit_plane: points must be finite");
-  // SVD of the centred N×3 matrix A (SPEC §6), as A = Q·R (Gram–Schmidt, each column
+  // SVD of the centred N×3 matrix A (paper §5), as A = Q·R (Gram–Schmidt, each column
   // projected twice, which keeps R backward stable) and the SVD of the 3×3 R: s3 comes out
   // with an absolute error of about ε·s1, so an exact plane has s3² ≈ ε²·s1² (the scatter
   // route of PatchFitter has ε·s1²).

@@ -1,6 +1,6 @@
 #pragma once
 /// @file frames.hpp
-/// Frame and angle conventions shared by every stage (SPEC §1): ROS REP-103/REP-105,
+/// Frame and angle conventions shared by every stage (docs/conventions.md): ROS REP-103/REP-105,
 /// x forward, y left, z up, right-handed; lengths in metres, angles in radians.
 
 #include <cmath>
@@ -17,7 +17,7 @@ constexpr double deg2rad(double deg) { return deg * kPi / 180.0; }
 /// Radians to degrees.
 constexpr double rad2deg(double rad) { return rad * 180.0 / kPi; }
 
-/// Angle wrapped into [0, 2π) [rad]: the range of headings and yaw (SPEC §1).
+/// Angle wrapped into [0, 2π) [rad]: the range of headings and yaw (docs/conventions.md).
 inline double wrap_2pi(double a) {
   double w = std::fmod(a, kTwoPi);
   if (w < 0.0) w += kTwoPi;
@@ -33,7 +33,7 @@ inline double angle_diff(double to, double from) { return wrap_pi(to - from); }
 /// Pose of the robot body frame b in the navigation frame n.
 ///
 /// The body origin is the midpoint of the drive-wheel axle; n equals b at the start of a
-/// task. Orientation is R_nb = Rz(yaw)·Ry(pitch)·Rx(roll) (SPEC §1).
+/// task. Orientation is R_nb = Rz(yaw)·Ry(pitch)·Rx(roll) (docs/conventions.md).
 struct Pose {
   double x = 0.0;      ///< position of the body origin in n [m]
   double y = 0.0;      ///< position of the body origin in n [m]

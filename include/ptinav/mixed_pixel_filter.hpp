@@ -1,6 +1,6 @@
 #pragma once
 /// @file mixed_pixel_filter.hpp
-/// Stage 3 — removal of mixed pixels and noise by reflectivity (paper §4.1, SPEC §4),
+/// Stage 3 — removal of mixed pixels and noise by reflectivity (paper §4.1),
 /// run on the labels of stage 2 (scan_segmenter.hpp). docs/scan-preprocessing.md records
 /// every decision taken here and justifies the default threshold.
 
@@ -10,19 +10,19 @@
 
 namespace ptinav {
 
-/// Parameters of the mixed-pixel filter (SPEC §4, §8).
+/// Parameters of the mixed-pixel filter (docs/scan-preprocessing.md, "Defaults").
 struct MixedPixelParams {
   /// Largest reflectivity difference between an isolated return and a neighbouring segment
   /// that is still "the same surface" [device units: the 8-bit reflectivity of the LMS 2xx
   /// 0xC4 telegram, 0 … 255]. The paper's 300 is on a scale it does not define; 60 (about a
   /// quarter of full scale) is the project's choice, see docs/scan-preprocessing.md.
   double reflectivity_threshold = 60.0;
-  /// Compare with the mean reflectivity of the neighbouring segment (SPEC §4 default);
+  /// Compare with the mean reflectivity of the neighbouring segment (the default);
   /// false: with the segment's return nearest to the isolated point (its end next to it).
   bool use_segment_mean = true;
 };
 
-/// Per-scan counts of the filter (SPEC §4: every removed point is counted).
+/// Per-scan counts of the filter (every removed point is counted).
 struct MixedPixelStats {
   int isolated = 0;  ///< valid returns labelled kIsolated
   int removed = 0;   ///< isolated returns removed as mixed pixels or noise
@@ -32,7 +32,7 @@ struct MixedPixelStats {
 /// Throws std::invalid_argument naming the field unless the threshold is finite and ≥ 0.
 void validate(const MixedPixelParams& params);
 
-/// Marks the returns of one scan to keep (paper §4.1, SPEC §4).
+/// Marks the returns of one scan to keep (paper §4.1).
 ///
 /// Segment returns are kept and invalid ones dropped. For an isolated return, the left
 /// (right) neighbour is the nearest segment before (after) it in scan order, found by

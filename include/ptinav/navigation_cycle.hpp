@@ -35,7 +35,8 @@ using ScanBlockD = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::
 /// Row-major K × n block of per-scan, per-beam validity flags.
 using ScanBlockMask = Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
-/// Layout of one LMS 200 scan and the part of it the cycle uses (SPEC §2).
+/// Layout of one LMS 200 scan and the part of it the cycle uses (docs/conventions.md,
+/// "Scanner mount and scan layout").
 struct ScanLayout {
   int beams = 181;                        ///< values per scan (180°/1° variant)
   double first_bearing_rad = deg2rad(-90.0);  ///< bearing of value 0 (rightmost) [rad]

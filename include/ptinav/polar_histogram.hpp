@@ -1,7 +1,7 @@
 #pragma once
 /// @file polar_histogram.hpp
-/// Stage 6 — the polar traversability index (PTI) histogram (paper §6, Eqs. 17–20,
-/// SPEC §7).
+/// Stage 6 — the polar traversability index (PTI) histogram (paper §6, Eqs. 17–20;
+/// docs/polar-histogram.md).
 ///
 /// The local window S* is the ws×ws cells centred on the RGC. Every cell of S* other
 /// than the RGC lies in sector k = floor(ε/ξ) of its bearing ε = atan2(Δy, Δx) ∈ [0, 2π)
@@ -25,7 +25,7 @@
 
 namespace ptinav {
 
-/// Parameters of the PTI histogram (SPEC §7).
+/// Parameters of the PTI histogram (docs/polar-histogram.md).
 struct PolarHistogramParams {
   int window_size = 55;     ///< ws: side of S* [cells], odd; 55 × 80 mm = 4.4 m
   int sectors = 72;         ///< n: number of sectors, ξ = 360°/n (72: 5°)
@@ -34,7 +34,7 @@ struct PolarHistogramParams {
   /// over the sectors. The grid hands the 5° sectors very unequal shares of cells (a
   /// sector holding an axis or a diagonal has up to 3× the weight of its neighbour), so
   /// the same terrain reads up to 3× higher in some directions; equalising removes that.
-  /// Off by default: Eq. 20 as written (SPEC §7).
+  /// Off by default: Eq. 20 as written.
   bool equalize_sectors = false;
   /// l: sector k reads the cells of the sectors k−l … k+l, each sector weighted l + 1 − |i|
   /// (0: its own cells only, Eq. 20). A 5° sector next to an axis or a diagonal of the grid
@@ -44,7 +44,7 @@ struct PolarHistogramParams {
   /// f ∈ (0, 1]: sector k's (pooled) sum S_k is divided by max(K_k, f·W_k) instead of W_k,
   /// K_k the (pooled) weight of its cells whose TI is known, W_k that of all its cells, and
   /// then scaled to W̄ (equalize_sectors) or W_k. 1 (default): unknown cells add nothing
-  /// (SPEC §6, Eq. 20 as written). Below 1 a sector seen in part reads what its seen part
+  /// (Eq. 20 as written). Below 1 a sector seen in part reads what its seen part
   /// reads, as if its unknown cells were like its known ones, as long as those hold at
   /// least f of its weight (below that they stand for f): the scanner's blind parts of a
   /// sector — beyond the crest of a ramp, up a steep ramp ahead of the scan line — no
@@ -134,7 +134,8 @@ class PolarHistogram {
   GridD ti_;
 };
 
-/// One-shot PTI (SPEC §10 `polar_histogram`); builds a PolarHistogram each call.
+/// One-shot PTI (`ptinav.core.polar_histogram`, docs/conventions.md); builds a PolarHistogram
+/// each call.
 void polar_histogram(const Eigen::Ref<const GridD>& elevation, const Eigen::Ref<const GridU8>& seen,
                      double cell_size_m, const PolarHistogramParams& params,
                      const TraversabilityParams& ti_params, Eigen::Ref<Eigen::VectorXd> h);

@@ -2,8 +2,8 @@
 /// @file pose_estimator.hpp
 /// Pose from the 3-axis gyro and the wheel encoders by 3-D dead reckoning (paper §2).
 ///
-/// Attitude: the ZYX Euler angles of R_nb = Rz(ψ)·Ry(θ)·Rx(φ) (SPEC §1) integrated from
-/// the gyro's body rates ω = (ωx, ωy, ωz) through the ZYX kinematic equations
+/// Attitude: the ZYX Euler angles of R_nb = Rz(ψ)·Ry(θ)·Rx(φ) (docs/conventions.md)
+/// integrated from the gyro's body rates ω = (ωx, ωy, ωz) through the ZYX kinematic equations
 ///   φ̇ = ωx + (ωy sin φ + ωz cos φ) tan θ,
 ///   θ̇ = ωy cos φ − ωz sin φ,
 ///   ψ̇ = (ωy sin φ + ωz cos φ) / cos θ,

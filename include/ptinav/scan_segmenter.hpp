@@ -1,7 +1,7 @@
 #pragma once
 /// @file scan_segmenter.hpp
 /// Stage 2 — EKF segmentation of one laser scan into straight-line segments and isolated
-/// points (paper §4.1, Eqs. 1–10; SPEC §3). docs/scan-preprocessing.md records every
+/// points (paper §4.1, Eqs. 1–10). docs/scan-preprocessing.md records every
 /// decision taken here.
 ///
 /// Three consecutive returns l_i, l_{i+1}, l_{i+2} on one straight line, δ apart in
@@ -22,13 +22,13 @@ namespace ptinav {
 using ScanMask = Eigen::Matrix<bool, Eigen::Dynamic, 1>;
 
 /// Label of a return that lies in no line segment: its process had fewer than
-/// `SegmenterParams::min_segment_points` returns (SPEC §3).
+/// `SegmenterParams::min_segment_points` returns.
 inline constexpr int32_t kIsolated = -1;
 /// Label of a return that is not a distance: flagged invalid by the device, or a range
-/// that is not finite or not positive (SPEC §3, §8).
+/// that is not finite or not positive (docs/scan-preprocessing.md, "Labels").
 inline constexpr int32_t kInvalid = -2;
 
-/// Parameters of the EKF line segmentation (SPEC §3 defaults).
+/// Parameters of the EKF line segmentation (docs/scan-preprocessing.md, "Defaults").
 struct SegmenterParams {
   double angular_step_rad = deg2rad(1.0);  ///< δ: bearing step of the returns, in (0, π/2) [rad]
   double range_sigma_m = 0.010;            ///< σ_r: range noise; R = σ_r², P(2|2) = σ_r²·I [m]
@@ -49,7 +49,7 @@ void validate(const SegmenterParams& params);
 class RangeLineEkf {
  public:
   /// Starts a process from its first two returns z(1), z(2) [m]:
-  /// x̂(2|2) = (z(2), z(1)), P(2|2) = diag(σ_r², σ_r²) (SPEC §3, paper's initialisation).
+  /// x̂(2|2) = (z(2), z(1)), P(2|2) = diag(σ_r², σ_r²) (paper §4.1).
   void initialise(double z1_m, double z2_m, double range_sigma_m) {
     x1_ = z2_m;
     x2_ = z1_m;
@@ -119,7 +119,7 @@ class RangeLineEkf {
   double p11_ = 0.0, p12_ = 0.0, p22_ = 0.0;
 };
 
-/// Segments one scan into line segments and isolated points (Eqs. 1–10, SPEC §3).
+/// Segments one scan into line segments and isolated points (Eqs. 1–10).
 ///
 /// Returns are taken in scan order (increasing bearing). A return is invalid when
 /// `valid[i]` is false or its range is not finite or not > 0; it is labelled kInvalid,

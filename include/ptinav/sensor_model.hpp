@@ -1,6 +1,7 @@
 #pragma once
 /// @file sensor_model.hpp
-/// Stage 1 — the tilted laser rangefinder's geometry (paper Eq. 11, SPEC §2).
+/// Stage 1 — the tilted laser rangefinder's geometry (paper Eq. 11, Fig. 5;
+/// docs/conventions.md, "Scanner mount and scan layout").
 ///
 /// Chain of frames n ← b (robot pose) ← s (bracket) ← l (LRF, tilted) ← r (receiver):
 /// p_n = T_nb · T_bs · T_sl(α) · T_lr · [l cos β, l sin β, 0, 1]ᵀ. The product is the
@@ -13,7 +14,7 @@
 
 namespace ptinav {
 
-/// Mounting geometry of the LRF on the robot (SPEC §2 table, REP-103 body frame).
+/// Mounting geometry of the LRF on the robot (docs/conventions.md, REP-103 body frame).
 struct MountParams {
   double bracket_x_m = 0.15;      ///< m: bracket origin ahead of the body origin [m]
   double bracket_z_m = 0.30;      ///< g+h: bracket origin above the body origin [m]

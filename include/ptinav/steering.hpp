@@ -1,7 +1,7 @@
 #pragma once
 /// @file steering.hpp
 /// Stage 7 — steering from the PTI histogram: valleys → heading, v, ω (paper §6 and its
-/// ref. [14], a VFH+-style method; SPEC §7).
+/// ref. [14], a VFH+-style method; docs/steering.md).
 ///
 /// One step: (1) binary histogram with hysteresis — a sector becomes blocked when its
 /// PTI rises above threshold_high, free when it falls below threshold_low, and otherwise
@@ -116,7 +116,8 @@ std::vector<Valley> find_valleys(const std::vector<std::uint8_t>& blocked);
 
 /// The climb guard: the grade [rad] a robot with attitude (roll, pitch, yaw) would climb
 /// heading `heading_rad` on the plane it stands on, atan2(−n·f, n_z) with n its body z
-/// axis (SPEC §6's pitch, sign flipped: climbing is positive, descending negative).
+/// axis (the pitch of docs/traversability.md, sign flipped: climbing is positive,
+/// descending negative).
 double climb_on_own_plane(const Pose& pose, double heading_rad);
 
 /// Number of sectors of a valley.

@@ -1,6 +1,6 @@
 #pragma once
 /// @file terrain_map.hpp
-/// Stage 4 — the extended terrain map (paper §4.2, Eqs. 12–14, SPEC §5).
+/// Stage 4 — the extended terrain map (paper §4.2, Eqs. 12–14; docs/terrain-map.md).
 ///
 /// Two 2.5-D layers over the navigation frame n: elevation h [m] and certainty c (one
 /// byte, 0 = never seen). Returns are registered one scan at a time: every kept return is
@@ -24,7 +24,7 @@
 
 namespace ptinav {
 
-/// Parameters of the extended terrain map and its certainty-assisted filter (SPEC §5).
+/// Parameters of the extended terrain map and its certainty-assisted filter (docs/terrain-map.md).
 struct TerrainMapParams {
   double cell_size_m = 0.08;       ///< side of a square cell [m] (paper: 80 × 80 mm)
   int certainty_increment = 3;     ///< a of Eq. 13 [count per consistent hit], 1 … 255
@@ -80,7 +80,7 @@ using CertaintyGrid = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic
 /// Per-return keep flags (true = register the return).
 using KeepMask = Eigen::Matrix<bool, Eigen::Dynamic, 1>;
 
-/// The motion-continuity bound Δz_max of one return (Eq. 12 in SPEC §5's form).
+/// The motion-continuity bound Δz_max of one return (Eq. 12 in the form of docs/terrain-map.md).
 ///
 /// Δz_max = |Δs_lat·tan φ| + |Δs_fwd·tan(θ + α)| + |Δz_b| + |∂z/∂ψ·Δψ| + |∂z/∂θ·Δθ|
 ///          + |∂z/∂φ·Δφ| + |∂z/∂l|·δl,
@@ -99,7 +99,7 @@ double motion_continuity_bound(const Pose& pose, const Pose& previous_pose,
                                const MountParams& mount, double range_m, double bearing_rad,
                                double range_error_m);
 
-/// Extended terrain map: elevation and certainty grids with on-demand tiles (SPEC §5).
+/// Extended terrain map: elevation and certainty grids with on-demand tiles (docs/terrain-map.md).
 class TerrainMap {
  public:
   /// Creates an empty map; throws std::invalid_argument for impossible parameters.
@@ -174,7 +174,7 @@ class TerrainMap {
   /// Copies the square window of `size_cells` (odd) cells centred on (center_i, center_j).
   ///
   /// Element [r, c] is cell (center_i − half + c, center_j − half + r), half =
-  /// size_cells / 2: rows go with +y, columns with +x (SPEC §10). Unseen cells get
+  /// size_cells / 2: rows go with +y, columns with +x (docs/conventions.md). Unseen cells get
   /// elevation 0 and seen = false.
   /// @throws std::invalid_argument for an even or non-positive size or wrong out shapes
   void extract_window(int center_i, int center_j, int size_cells,

@@ -1,17 +1,17 @@
 #pragma once
 /// @file traversability.hpp
-/// Stage 5 — terrain traversability analysis (paper §5, Eqs. 15–16, SPEC §6).
+/// Stage 5 — terrain traversability analysis (paper §5, Eqs. 15–16; docs/traversability.md).
 ///
 /// For the robot geometric centre (RGC) at a cell, a total-least-squares plane is fitted
 /// to the centres (x, y, h) of the seen cells of the (2L+1)×(2L+1) patch around it. A
 /// robot standing on that plane with yaw ψ has roll φ = asin(−n·l) and pitch
-/// θ = atan2(n·f, n_z), f = (cos ψ, sin ψ, 0), l = (−sin ψ, cos ψ, 0) (SPEC §6, the exact
-/// form of Eq. 15). The traversability index (Eq. 16) is
+/// θ = atan2(n·f, n_z), f = (cos ψ, sin ψ, 0), l = (−sin ψ, cos ψ, 0) (the exact
+/// form of Eq. 15, docs/traversability.md). The traversability index (Eq. 16) is
 ///   τ = F1·max(|φ|, |θ|) + F2·σ/N,   φ, θ in degrees, σ = s3² in mm², N seen cells.
 /// The "conventional" index replaces max(|φ|, |θ|) by the yaw-free slope acos(n_z).
 ///
 /// Grids are row-major: elevation(r, c) is the cell whose centre is at
-/// x = c·cell_size, y = r·cell_size (rows go with +y, columns with +x, SPEC §10).
+/// x = c·cell_size, y = r·cell_size (rows go with +y, columns with +x, docs/conventions.md).
 
 #include <cstdint>
 #include <vector>
@@ -27,7 +27,7 @@ using GridU8 = Eigen::Matrix<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen
 /// N × 3 points, one (x, y, z) per row [m].
 using Points3 = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
-/// Parameters of the traversability index (SPEC §6).
+/// Parameters of the traversability index (docs/traversability.md).
 struct TraversabilityParams {
   int patch_half_size = 4;         ///< L: the patch is (2L+1)×(2L+1) cells; 4 envelopes a P3-DX at 80 mm cells [cells]
   double f1 = 3.7;                 ///< F1: weight of the slope term [TI per degree]
@@ -67,7 +67,7 @@ struct SmallestEigenpair {
 /// @return the smallest eigenvalue and a unit eigenvector
 SmallestEigenpair smallest_eigenpair(const Eigen::Matrix3d& scatter);
 
-/// Total-least-squares plane through N ≥ 3 points (SPEC §6): the normal is the right
+/// Total-least-squares plane through N ≥ 3 points (paper §5): the normal is the right
 /// singular vector of the centred N×3 matrix with the smallest singular value s3 (a
 /// Jacobi SVD); the residual is s3².
 /// @param points N × 3 points [m]
@@ -75,7 +75,7 @@ SmallestEigenpair smallest_eigenpair(const Eigen::Matrix3d& scatter);
 /// @throws std::invalid_argument if N < 3 or a coordinate is not finite
 PlaneFit fit_plane(const Eigen::Ref<const Points3>& points);
 
-/// Roll and pitch of a robot standing on a plane (SPEC §6, exact form of Eq. 15).
+/// Roll and pitch of a robot standing on a plane (exact form of Eq. 15, docs/traversability.md).
 struct RollPitch {
   double roll_rad = 0.0;   ///< φ = asin(−n·l) [rad]
   double pitch_rad = 0.0;  ///< θ = atan2(n·f, n_z), nose down positive [rad]
@@ -93,7 +93,7 @@ double slope_deg(const Eigen::Vector3d& n, double cos_yaw, double sin_yaw, bool 
 
 /// Traversability index τ (Eq. 16) of a fitted patch for a robot heading ψ.
 /// @param normal       unit plane normal, n_z ≥ 0
-/// @param residual_m2  σ = s3² [m²] (converted to mm² here, SPEC §6)
+/// @param residual_m2  σ = s3² [m²] (converted to mm² here, as Eq. 16 needs)
 /// @param count        N, seen cells in the patch (> 0)
 /// @param cos_yaw, sin_yaw  cos ψ, sin ψ of the heading
 /// @param params       F1, F2 and the conventional switch
@@ -177,7 +177,8 @@ class PatchFitter {
 void evaluate_traversability(const PatchFitter& fitter, const double* cos_yaw, const double* sin_yaw,
                              const TraversabilityParams& params, double* ti);
 
-/// TI (Eq. 16) of every cell of a grid for one heading (SPEC §10 `traversability`).
+/// TI (Eq. 16) of every cell of a grid for one heading (`ptinav.core.traversability`,
+/// docs/conventions.md).
 /// @param elevation   heights [m]
 /// @param seen        nonzero where seen, same shape
 /// @param cell_size_m cell size [m]
