@@ -275,7 +275,7 @@ for _name, _defaults in _DEFAULTS.items():
         raise RuntimeError(f"configuration table [{_name}] would be defined twice")
     SECTIONS[_name] = _section(_defaults, _table_class_name(_name))
 
-#: The scan layout the LMS 2xx driver delivers (its 180°/1° variant, SPEC §2).
+#: The scan layout the LMS 2xx driver delivers (its 180°/1° variant, docs/conventions.md).
 LMS_VALUES = 181
 LMS_FIRST_BEARING_RAD = math.radians(-90.0)
 LMS_STEP_RAD = math.radians(1.0)

@@ -1,4 +1,5 @@
-"""The public Python face of ptinav's C++ navigation core (SPEC §10).
+"""The public Python face of ptinav's C++ navigation core
+(docs/conventions.md, "The public Python API of the core").
 
 Every function takes and returns NumPy arrays, lengths in metres and angles in radians.
 The compiled module ``ptinav._core`` is private: its types never leave this package.

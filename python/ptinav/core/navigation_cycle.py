@@ -37,7 +37,7 @@ MAX_SCANS_PER_CYCLE = 75
 
 @dataclass(frozen=True)
 class ScanLayout:
-    """Layout of one LMS 200 scan and the part the cycle uses (SPEC §2).
+    """Layout of one LMS 200 scan and the part the cycle uses (docs/conventions.md).
 
     Attributes
     ----------
@@ -205,7 +205,7 @@ class NavigationCycle:
     Parameters
     ----------
     params : NavigationParams, optional
-        Every stage's parameters (defaults: SPEC).
+        Every stage's parameters (defaults: ``NavigationParams()``).
     """
 
     def __init__(self, params: NavigationParams | None = None) -> None:

@@ -1,4 +1,5 @@
-"""Stage 6: the polar traversability index (PTI) histogram (paper §6, Eqs. 17–20, SPEC §7).
+"""Stage 6: the polar traversability index (PTI) histogram (paper §6, Eqs. 17–20;
+docs/polar-histogram.md).
 
 Every cell of the ws×ws window S* around the robot geometric centre (RGC) lies in the
 sector k = floor(ε/ξ) of its bearing ε; its TI is evaluated for that sector's heading
@@ -26,7 +27,7 @@ MAX_SECTORS = 3600
 
 @dataclass(frozen=True)
 class PolarHistogramParams:
-    """Parameters of the PTI histogram (SPEC §7).
+    """Parameters of the PTI histogram (docs/polar-histogram.md).
 
     Attributes
     ----------
@@ -47,7 +48,7 @@ class PolarHistogramParams:
         f ∈ (0, 1]: divide each sector's (pooled) sum by max(K, f·W) instead of W, K the
         weight of its cells whose TI is known and W that of all its cells, so that a
         sector seen in part reads what its seen part reads (default 1: unknown cells add
-        nothing, SPEC §6; the navigator uses 0.25, docs/polar-histogram.md).
+        nothing, Eq. 20 as written; the navigator uses 0.25, docs/polar-histogram.md).
     traversability : TraversabilityParams
         Patch size, weights and N_min of the TIs.
 
@@ -176,7 +177,8 @@ class PolarHistogram:
 
 def polar_histogram(elevation, seen, cell_size: float, *, conventional: bool = False,
                     params: PolarHistogramParams | None = None) -> np.ndarray:
-    """PTI h_k (Eqs. 17–20) of the window whose RGC is the centre cell of the grid (SPEC §10).
+    """PTI h_k (Eqs. 17–20) of the window whose RGC is the centre cell of the grid
+    (docs/polar-histogram.md).
 
     Parameters
     ----------

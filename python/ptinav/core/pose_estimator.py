@@ -1,6 +1,6 @@
 """Robot pose by 3-D dead reckoning from the 3-axis gyro and the wheel encoders (paper §2).
 
-Attitude: ZYX Euler angles (R_nb = Rz(yaw)·Ry(pitch)·Rx(roll), SPEC §1) integrated from
+Attitude: ZYX Euler angles (R_nb = Rz(yaw)·Ry(pitch)·Rx(roll), docs/conventions.md) integrated from
 body angular rates; position: the mean wheel travel along the body x axis, rotated into
 the navigation frame, so that climbing a ramp raises z. docs/pose-estimator.md states the
 equations, the integration scheme and the limits.

@@ -1,10 +1,11 @@
-"""Plain NumPy reference of stages 5 and 6 (SPEC §6–§7, paper Eqs. 15–20).
+"""Plain NumPy reference of stages 5 and 6 (paper Eqs. 15–20;
+docs/traversability.md, docs/polar-histogram.md).
 
 Written for clarity, not speed: one ``numpy.linalg.svd`` per patch and Python loops over
 cells, exactly as the equations read. The compiled core (:mod:`ptinav.core`) must agree
 with it; the tests compare the two and ``ptinav bench`` times them.
 
-Grids follow SPEC §10: ``elevation[r, c]`` is the cell at x = c·cell_size,
+Grids follow docs/conventions.md: ``elevation[r, c]`` is the cell at x = c·cell_size,
 y = r·cell_size.
 """
 
@@ -19,7 +20,7 @@ BORDER_GUARD_SECTORS = 1e-9
 
 
 def fit_plane(points) -> tuple[np.ndarray, float]:
-    """Total-least-squares plane by SVD of the centred N×3 matrix (SPEC §6).
+    """Total-least-squares plane by SVD of the centred N×3 matrix (paper §5).
 
     Returns the unit normal (the right singular vector of the smallest singular value,
     oriented n_z ≥ 0) and the residual s3² [m²].
@@ -80,7 +81,7 @@ def patch_ti(elevation, seen, cell_size: float, r: int, c: int, yaw: float, patc
 def traversability(elevation, seen, cell_size: float, yaw: float, *, conventional: bool = False,
                    patch_half_size: int = 4, f1: float = 3.7, f2: float = 0.15,
                    min_seen_fraction: float = 0.6) -> np.ndarray:
-    """TI of every cell for one heading ``yaw`` [rad] (SPEC §10 ``traversability``)."""
+    """TI of every cell for one heading ``yaw`` [rad] (as ``ptinav.core.traversability``)."""
     elevation = np.asarray(elevation, dtype=np.float64)
     seen = np.asarray(seen).astype(bool)
     out = np.full(elevation.shape, math.nan)

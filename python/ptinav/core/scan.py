@@ -1,5 +1,5 @@
-"""Stages 2 and 3: EKF scan segmentation (paper Eqs. 1–10, SPEC §3) and mixed-pixel
-removal by reflectivity (paper §4.1, SPEC §4).
+"""Stages 2 and 3: EKF scan segmentation (paper Eqs. 1–10) and mixed-pixel
+removal by reflectivity (paper §4.1); docs/scan-preprocessing.md.
 
 A scan is given in scan order (increasing bearing, equal steps ``angular_step``). Every
 return gets a label: the index of its straight-line segment (0, 1, … in scan order),
@@ -21,15 +21,15 @@ import numpy as np
 from ptinav import _core
 from ptinav.core._checks import bool_array, float_array, number, params_or_default
 
-#: Label of a return that lies in no line segment (SPEC §3).
+#: Label of a return that lies in no line segment (docs/scan-preprocessing.md, "Labels").
 LABEL_ISOLATED = -1
-#: Label of a return that is not a distance (SPEC §3, §8).
+#: Label of a return that is not a distance (docs/scan-preprocessing.md, "Labels").
 LABEL_INVALID = -2
 
 
 @dataclass(frozen=True)
 class SegmenterParams:
-    """Parameters of the EKF line segmentation (SPEC §3 defaults).
+    """Parameters of the EKF line segmentation (docs/scan-preprocessing.md, "Defaults").
 
     The bearing step δ is not a field: it is the ``angular_step`` argument of
     :func:`segment_scan` and its siblings, since it belongs to the scan.
@@ -81,7 +81,7 @@ class SegmenterParams:
 
 @dataclass(frozen=True)
 class MixedPixelParams:
-    """Parameters of the mixed-pixel filter (SPEC §4, §8).
+    """Parameters of the mixed-pixel filter (docs/scan-preprocessing.md, "Defaults").
 
     Attributes
     ----------
@@ -91,7 +91,7 @@ class MixedPixelParams:
         reflectivity of telegram 0xC4, 0 … 255] (default 60; the paper's 300 is on a scale
         it does not define, see docs/scan-preprocessing.md). A difference must exceed it.
     use_segment_mean : bool
-        Compare with the neighbouring segment's mean reflectivity (default True, SPEC §4);
+        Compare with the neighbouring segment's mean reflectivity (default True);
         False compares with the segment's return nearest to the isolated one.
     """
 
@@ -113,7 +113,7 @@ class MixedPixelParams:
 
 @dataclass(frozen=True)
 class MixedPixelStats:
-    """Per-scan counts of the mixed-pixel filter (SPEC §4).
+    """Per-scan counts of the mixed-pixel filter (docs/scan-preprocessing.md).
 
     Attributes
     ----------
@@ -164,7 +164,7 @@ def segment_scan(ranges, valid, angular_step: float, params: SegmenterParams | N
     angular_step : float
         δ, bearing step between consecutive returns [rad], 0 < δ < π/2.
     params : SegmenterParams, optional
-        EKF parameters; SPEC §3 defaults when omitted.
+        EKF parameters; ``SegmenterParams()`` when omitted.
 
     Returns
     -------
@@ -197,7 +197,7 @@ def filter_mixed_pixels(ranges, reflectivity, valid, angular_step: float,
     params : MixedPixelParams, optional
         Filter parameters; defaults when omitted.
     segmenter : SegmenterParams, optional
-        EKF parameters; SPEC §3 defaults when omitted.
+        EKF parameters; ``SegmenterParams()`` when omitted.
 
     Returns
     -------

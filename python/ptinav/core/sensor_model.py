@@ -1,4 +1,4 @@
-"""Stage 1: the tilted LRF's geometry (paper Eq. 11, SPEC §2)."""
+"""Stage 1: the tilted LRF's geometry (paper Eq. 11; docs/conventions.md)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from ptinav.core._checks import pose as check_pose
 
 @dataclass(frozen=True)
 class Pose:
-    """Pose of the robot body (axle midpoint) in the navigation frame (SPEC §1).
+    """Pose of the robot body (axle midpoint) in the navigation frame (docs/conventions.md).
 
     Attributes
     ----------
@@ -37,7 +37,7 @@ class Pose:
 
 @dataclass(frozen=True)
 class MountParams:
-    """Mounting geometry of the LRF (SPEC §2 table).
+    """Mounting geometry of the LRF (docs/conventions.md, "Scanner mount and scan layout").
 
     Attributes
     ----------

@@ -1,4 +1,4 @@
-"""Stage 4: the extended terrain map (paper §4.2, Eqs. 12–14, SPEC §5).
+"""Stage 4: the extended terrain map (paper §4.2, Eqs. 12–14; docs/terrain-map.md).
 
 Two 2.5-D layers over the navigation frame: elevation h [m] and certainty c (0 … 255,
 0 = never seen). Cell (i, j) covers x ∈ [i·cs, (i+1)·cs), y ∈ [j·cs, (j+1)·cs); negative
@@ -177,7 +177,7 @@ class SeenCells:
 
 def motion_continuity_bound(range_m: float, bearing_rad: float, pose: Pose, previous_pose: Pose,
                             mount: MountParams = MountParams(), range_error_m: float = 0.032) -> float:
-    """Motion-continuity bound Δz_max of one return (Eq. 12, SPEC §5).
+    """Motion-continuity bound Δz_max of one return (Eq. 12, docs/terrain-map.md).
 
     Parameters
     ----------
@@ -204,7 +204,7 @@ def motion_continuity_bound(range_m: float, bearing_rad: float, pose: Pose, prev
 
 
 class TerrainMap:
-    """The extended terrain map: elevation + certainty grids (paper §4.2, SPEC §5).
+    """The extended terrain map: elevation + certainty grids (paper §4.2, docs/terrain-map.md).
 
     Parameters
     ----------
@@ -336,7 +336,7 @@ class TerrainMap:
 
     def extract_window(self, center_i: int, center_j: int, size: int, *,
                        with_certainty: bool = False):
-        """Copy a square window of the map for traversability analysis (SPEC §10 layout).
+        """Copy a square window of the map for traversability analysis (docs/conventions.md layout).
 
         Parameters
         ----------

@@ -1,4 +1,4 @@
-"""Stage 5: terrain traversability analysis (paper §5, Eqs. 15–16, SPEC §6).
+"""Stage 5: terrain traversability analysis (paper §5, Eqs. 15–16; docs/traversability.md).
 
 A total-least-squares plane is fitted to the seen cells of the (2L+1)×(2L+1) patch around
 each cell; a robot on that plane with yaw ψ has roll φ = asin(−n·l) and pitch
@@ -24,7 +24,7 @@ MAX_PATCH_HALF_SIZE = 25
 
 @dataclass(frozen=True)
 class TraversabilityParams:
-    """Parameters of the traversability index (SPEC §6).
+    """Parameters of the traversability index (docs/traversability.md).
 
     Attributes
     ----------
@@ -85,7 +85,7 @@ def _elevation_and_seen(elevation, seen) -> tuple[np.ndarray, np.ndarray]:
 
 
 def fit_plane(points) -> tuple[np.ndarray, float]:
-    """Total-least-squares plane through points (SPEC §6, §10).
+    """Total-least-squares plane through points (paper §5; docs/traversability.md).
 
     Parameters
     ----------
@@ -109,7 +109,7 @@ def fit_plane(points) -> tuple[np.ndarray, float]:
 
 def traversability(elevation, seen, cell_size: float, yaw: float, *, conventional: bool = False,
                    params: TraversabilityParams | None = None) -> np.ndarray:
-    """Traversability index (Eq. 16) of every cell for one heading (SPEC §10).
+    """Traversability index (Eq. 16) of every cell for one heading (docs/traversability.md).
 
     Parameters
     ----------
@@ -143,7 +143,8 @@ def traversability(elevation, seen, cell_size: float, yaw: float, *, conventiona
 
 def roll_pitch_on_plane(normal, yaw: float) -> tuple[float, float]:
     """Roll φ = asin(−n·l) and pitch θ = atan2(n·f, n_z) [rad] of a robot with yaw ``yaw``
-    standing on the plane of unit normal ``normal`` (SPEC §6, exact form of Eq. 15)."""
+    standing on the plane of unit normal ``normal`` (exact form of Eq. 15,
+    docs/traversability.md)."""
     n = float_array("normal", normal, ndim=1, shape=(3,), finite=True)
     if abs(np.linalg.norm(n) - 1.0) > 1e-9:
         raise ValueError("normal: must be a unit vector")

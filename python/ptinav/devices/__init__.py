@@ -1,4 +1,4 @@
-"""Device drivers on pyserial (SPEC §8): SICK LMS 2xx, Pioneer P3-DX (ARCOS), rate gyro.
+"""Device drivers on pyserial (docs/devices.md): SICK LMS 2xx, Pioneer P3-DX (ARCOS), rate gyro.
 
 Each module holds its protocol's framing and checksum once (the emulators in
 :mod:`ptinav.emulators` import them) and a driver whose faults are the typed errors of

@@ -1,4 +1,4 @@
-"""Byte-arrival timing and the serial link shared by the drivers (SPEC §8).
+"""Byte-arrival timing and the serial link shared by the drivers (docs/devices.md).
 
 Every timestamp of the device layer is ``time.monotonic()`` taken when the read that
 delivered a telegram's last byte returned: the bytes arrived at most one read slice

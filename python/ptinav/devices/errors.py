@@ -1,4 +1,4 @@
-"""Typed errors of the device layer (SPEC §8).
+"""Typed errors of the device layer (docs/devices.md).
 
 Every driver fault is one of these, with a message that names the port and says what
 happened, so that ``ptinav run`` can print one line instead of a traceback.

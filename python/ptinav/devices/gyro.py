@@ -1,4 +1,4 @@
-"""Rate gyros: the :class:`RateGyro` interface and the Crossbow VG700M driver (SPEC §8).
+"""Rate gyros: the :class:`RateGyro` interface and the Crossbow VG700M driver (docs/devices.md).
 
 The navigation loop needs body angular rates with timestamps; a :class:`RateGyro` gives
 :class:`GyroSample` s whose ``rates_radps`` are REP-103 body rates (x forward, y left,

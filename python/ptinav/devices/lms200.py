@@ -1,4 +1,4 @@
-"""SICK LMS 2xx: telegrams, CRC, streaming parser and the driver (SPEC §8).
+"""SICK LMS 2xx: telegrams, CRC, streaming parser and the driver (docs/devices.md).
 
 Sources (cited by section below):
 
@@ -87,7 +87,7 @@ MIRROR_HZ = 75.0
 # codes (0x1FFF no echo, 0x1FFE dazzle, 0x1FFD overflow, 0x1FFB low S/N, 0x1FFA channel
 # read error, 0x1FF7 above maximum), never distances.
 RANGE_MASK = 0x1FFF
-FIRST_SPECIAL_CODE = 8183
+FIRST_CODE_VALUE = 8183
 CODE_NO_ECHO = 0x1FFF
 CODE_DAZZLE = 0x1FFE
 CODE_ABOVE_MAX = 0x1FF7
@@ -102,7 +102,7 @@ CONFIG_LENS = (32, 34)  #: configuration block, old (QM) and current (TL p. 102)
 # CRC (TL §9)
 # --------------------------------------------------------------------------------------
 def crc16(data: Union[bytes, bytearray, memoryview, Iterable[int]]) -> int:
-    """The LMS 2xx CRC-16 of ``data`` (TL §9; SPEC §8).
+    """The LMS 2xx CRC-16 of ``data`` (TL §9).
 
     Start value 0; per byte the 16-bit register is shifted left once (XOR-ing generator
     0x8005 in when its top bit falls out), then XOR-ed with ``previous_byte << 8 |
@@ -749,7 +749,7 @@ def encode_c4(codes, reflectivity, *, start: int = 1, stop: Optional[int] = None
               flags=None, scan_index: Optional[int] = None,
               telegram_index: Optional[int] = 0) -> bytes:
     """Data of a 0xC4 telegram: n_range u16, ranges, n_refl u16, start u16, stop u16,
-    reflectivity bytes of values start … stop, then the index byte(s) (SPEC §8)."""
+    reflectivity bytes of values start … stop, then the index byte(s) (docs/devices.md)."""
     n = len(codes)
     stop = n if stop is None else stop
     if not 1 <= start <= stop <= n:
@@ -879,12 +879,12 @@ def decode_bf(data: bytes, status: int = STATUS_OK) -> Tuple[int, int, int, RawS
 
 
 def value_count(angle_deg: int, resolution_cdeg: int) -> int:
-    """Values per complete scan: 181 for 180°/1° (SPEC §2)."""
+    """Values per complete scan: 181 for 180°/1° (docs/conventions.md)."""
     return angle_deg * 100 // resolution_cdeg + 1
 
 
 def bearings(angle_deg: int = 180, resolution_cdeg: int = 100) -> np.ndarray:
-    """Bearing of each value in the scan plane [rad], REP-103 (SPEC §2).
+    """Bearing of each value in the scan plane [rad], REP-103 (docs/conventions.md).
 
     The LMS counts its angle counter-clockwise from its right (0°) through ahead (90°);
     value 0 is the rightmost. Ahead is bearing 0, left positive: β_i = −angle/2 + i·res.
@@ -895,7 +895,7 @@ def bearings(angle_deg: int = 180, resolution_cdeg: int = 100) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class Scan:
-    """One complete scan, decoded into SI units (SPEC §2, §8).
+    """One complete scan, decoded into SI units (docs/devices.md, "Measured values").
 
     Attributes
     ----------
@@ -951,7 +951,7 @@ def scan_from_raw(raw: RawScan, t_monotonic: float, *, angle_deg: int = 180,
         raise ProtocolError(f"scan of {raw.codes.shape[0]} values, the {angle_deg}°/"
                             f"{resolution_cdeg / 100:g}° variant has {n}")
     mm = raw.units_mm if raw.units_mm is not None else units_mm
-    valid = raw.codes < FIRST_SPECIAL_CODE
+    valid = raw.codes < FIRST_CODE_VALUE
     if measuring_mode == 0:
         valid &= (raw.flags & FLAG_DAZZLE) == 0
     ranges = raw.codes.astype(np.float64) * (0.001 if mm else 0.01)
@@ -974,7 +974,7 @@ def range_codes(ranges_m, *, units_mm: bool = True) -> np.ndarray:
     codes = np.full(r.shape, CODE_NO_ECHO, dtype=np.uint16)
     ok = np.isfinite(r) & (r > 0)
     q = np.rint(np.where(ok, r, 0.0) * scale)
-    codes[ok] = np.where(q[ok] >= FIRST_SPECIAL_CODE, CODE_ABOVE_MAX, q[ok]).astype(np.uint16)
+    codes[ok] = np.where(q[ok] >= FIRST_CODE_VALUE, CODE_ABOVE_MAX, q[ok]).astype(np.uint16)
     return codes
 
 
@@ -1113,7 +1113,7 @@ class LmsCounters:
 
 
 class LMS200:
-    """Driver of a SICK LMS 200/211/221/291 on a serial port (SPEC §8).
+    """Driver of a SICK LMS 200/211/221/291 on a serial port (docs/devices.md).
 
     :meth:`open` runs the start-up: open at 9600 baud (probing the other rates if the
     scanner does not answer there), stop any output, request type and status, select the

@@ -11,7 +11,7 @@ Sources:
 
 A packet is ``0xFA 0xFB · count · payload · checksum`` with ``count`` = payload bytes + 2
 and the checksum the big-endian 16-bit sum of the payload's byte pairs, an odd last byte
-XOR-ed in (SPEC §8). Integer command arguments are a type byte (0x3B positive, 0x1B
+XOR-ed in (P3OM ch. 6). Integer command arguments are a type byte (0x3B positive, 0x1B
 negative, 0x2B string) and a 16-bit little-endian magnitude. Framing lives here once;
 :mod:`ptinav.emulators.p3dx` imports it.
 """
@@ -40,7 +40,7 @@ ARG_POSITIVE = 0x3B
 ARG_NEGATIVE = 0x1B
 ARG_STRING = 0x2B
 
-# Client commands (P3OM ch. 6, "ARCOS client commands"; SPEC §8)
+# Client commands (P3OM ch. 6, "ARCOS client commands")
 SYNC0, SYNC1, SYNC2 = 0, 1, 2
 PULSE, OPEN, CLOSE = 0, 1, 2
 POLLING = 3
@@ -73,7 +73,7 @@ ARCOS_BAUDS = (9600, 19200, 38400, 57600, 115200)
 
 def checksum(payload: bytes) -> int:
     """ARCOS checksum: sum of big-endian byte pairs mod 0x10000, an odd last byte XOR-ed
-    in (SPEC §8; P3OM ch. 6)."""
+    in (P3OM ch. 6)."""
     c = 0
     n = len(payload)
     for i in range(0, n - 1, 2):
@@ -115,7 +115,7 @@ def command_str(cmd: int, text: bytes) -> bytes:
 
 def vel2_command(left_mmps: float, right_mmps: float, vel2_divisor: float = 20.0) -> bytes:
     """VEL2: wheel speeds as two signed bytes in units of ``vel2_divisor`` mm/s, the left
-    one high, the right one low, behind type 0x3B (SPEC §8; ARIA ``com2Bytes``)."""
+    one high, the right one low, behind type 0x3B (ARIA ``com2Bytes``)."""
     def byte(v: float) -> int:
         q = int(round(v / vel2_divisor))
         return max(-128, min(127, q)) & 0xFF
@@ -249,7 +249,7 @@ class ArcosParser:
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class P3DXParams:
-    """Conversion factors of the P3-DX (ARIA ``p3dx-sh.p``; SPEC §8).
+    """Conversion factors of the P3-DX (ARIA ``p3dx-sh.p``; docs/devices.md).
 
     Attributes
     ----------
@@ -824,7 +824,7 @@ class P3DXCounters:
 MIN_PULSE_PERIOD_S = 0.05
 
 class P3DX:
-    """Driver of a Pioneer P3-DX running ARCOS, over a serial port or TCP (SPEC §8).
+    """Driver of a Pioneer P3-DX running ARCOS, over a serial port or TCP (docs/devices.md).
 
     :meth:`open` runs the handshake (SYNC0, SYNC1, SYNC2 with their echoes; the SYNC2
     reply names the robot), checks the subtype, asks for the server's configuration

@@ -1,4 +1,4 @@
-"""Emulated devices that speak the bytes of :mod:`ptinav.devices` (SPEC §8).
+"""Emulated devices that speak the bytes of :mod:`ptinav.devices` (docs/devices.md).
 
 Each emulator runs its protocol state machine in a background thread (``start()`` /
 ``stop()``), on a pseudo-terminal (the P3-DX also on TCP), and takes its data from

@@ -27,7 +27,7 @@ Safety rules, checked every ≤ 10 ms:
 - the navigator's search exhausted (docs/search.md; the command says ``gave_up``): a
   plain stop, devices closed, exit status 1.
 
-The navigation frame is the robot's body frame at the task start (SPEC §1): the loop
+The navigation frame is the robot's body frame at the task start (paper §7.2): the loop
 resets the cycle at pose 0 at its first instant, and the goal is given in that frame.
 """
 
@@ -146,7 +146,7 @@ class NavigationLoop:
     goal_xy : (float, float)
         Goal in the navigation frame (the body frame at the task start) [m].
     params : NavigationParams, optional
-        Every algorithm parameter (defaults: SPEC).
+        Every algorithm parameter (defaults: ``NavigationParams()``).
     limits : RobotLimits
         Bounds of every command sent.
     watchdog : WatchdogParams

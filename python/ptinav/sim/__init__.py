@@ -1,5 +1,5 @@
 """The urban-terrain simulator: scenarios, terrain, the LMS 200 beam model and the P3-DX
-on 2.5-D terrain (SPEC §9, §11; docs/simulator.md).
+on 2.5-D terrain (paper §7.1; docs/simulator.md).
 
 Typical use::
 

@@ -1,6 +1,6 @@
 """The SICK LMS 200 beam model (docs/simulator.md, "LMS 200 beam model").
 
-181 beams at 1°, bearings β_i = (i − 90)°, index 0 the rightmost (SPEC §2), cast from the
+181 beams at 1°, bearings β_i = (i − 90)°, index 0 the rightmost (docs/conventions.md), cast from the
 exact pose of the receiver (paper Eq. 11 with ptinav's :class:`MountParams`) into the
 :class:`Terrain` by the C++ ray caster. Each beam has a footprint (exit diameter plus
 divergence), so a spot straddling a depth edge returns a mixed pixel: a range between the
@@ -35,9 +35,9 @@ __all__ = [
     "lms_bearings",
 ]
 
-#: Number of values of the LMS 200 in its 180°/1° variant (SPEC §2).
+#: Number of values of the LMS 200 in its 180°/1° variant (docs/conventions.md).
 LMS_N_BEAMS = 181
-#: Farthest distance reported in mm mode [m] (values ≥ 8183 mm are codes; SPEC §8).
+#: Farthest distance reported in mm mode [m] (values ≥ 8183 mm are codes, docs/devices.md).
 LMS_MAX_RANGE_M = 8.183
 #: Lowest mm-mode value that is not a distance (LMS 2xx telegram listing, mm mode).
 LMS_FIRST_ERROR_CODE_MM = 8183
@@ -55,7 +55,7 @@ def pose_between(a: Pose, b: Pose, u: float) -> Pose:
 
 
 def lms_bearings() -> np.ndarray:
-    """Bearings β_i = (i − 90)° of the 181 beams [rad], index 0 rightmost (SPEC §2)."""
+    """Bearings β_i = (i − 90)° of the 181 beams [rad], index 0 rightmost (docs/conventions.md)."""
     return np.radians(np.arange(LMS_N_BEAMS, dtype=np.float64) - 90.0)
 
 
@@ -66,9 +66,9 @@ class Lms200Params:
     Attributes
     ----------
     max_range_m : float
-        Farthest measurable range [m] (8.183: the 13-bit mm-mode scale, SPEC §8).
+        Farthest measurable range [m] (8.183: the 13-bit mm-mode scale, docs/devices.md).
     range_noise_std_m : float
-        Standard deviation of the range noise [m] (0.010, SPEC §3's σ_r).
+        Standard deviation of the range noise [m] (0.010, σ_r of docs/scan-preprocessing.md).
     divergence_rad : float
         Full divergence angle of the beam [rad] (0.25°).
     exit_diameter_m : float
@@ -92,7 +92,7 @@ class Lms200Params:
     noise_return_probability : float
         Chance per beam of a spurious return at a random range (0: off).
     scan_period_s : float
-        Time between scans [s] (1/75: 13.3 ms, SPEC §2); the mirror turns once per scan,
+        Time between scans [s] (1/75: 13.3 ms, paper §7.2); the mirror turns once per scan,
         so the 181 beams are fired over half of it, 1/360 of a period apart.
     quantize_mm : bool
         Round ranges to whole millimetres, as the device reports them (True).
@@ -225,7 +225,7 @@ class Lms200Model:
     terrain : Terrain
         The world.
     mount : MountParams
-        Mounting geometry of the LRF on the robot (SPEC §2).
+        Mounting geometry of the LRF on the robot (docs/conventions.md).
     params : Lms200Params
         Beam and noise model.
     seed : int, numpy.random.Generator or None

@@ -1,6 +1,6 @@
 """What a simulated run leaves on disk (docs/run-format.md).
 
-``DIR/metrics.json``  SPEC §11 metrics (plus ``seed``, ``gave_up``, ``timed_out``, ``event``).
+``DIR/metrics.json``  the run's metrics (with ``seed``, ``gave_up``, ``timed_out``, ``event``).
 ``DIR/trajectory.csv`` one row per cycle: t, x, y, z, roll, pitch, yaw, v, omega,
                        heading_cmd — the true pose in the world frame, the commanded v and ω,
                        the commanded heading in the world frame; SI units, radians.

@@ -14,7 +14,7 @@ robot over. Sensors: quantised wheel-encoder ticks with slip noise, and body-fra
 
 The true pose is always available for evaluation. :class:`NavFrame` converts between
 the world frame and the navigation frame n, which is the body frame at the start
-(SPEC §1).
+(docs/conventions.md).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ __all__ = [
 ]
 
 
-# --- rotations (SPEC §1: R_nb = Rz(yaw)·Ry(pitch)·Rx(roll)) ------------------------------
+# --- rotations (docs/conventions.md: R_nb = Rz(yaw)·Ry(pitch)·Rx(roll)) ------------------
 
 def rotation_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """R = Rz(yaw)·Ry(pitch)·Rx(roll), 3 × 3."""
@@ -95,7 +95,7 @@ def euler_rates_from_body_rates(rates, roll: float, pitch: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class NavFrame:
-    """The navigation frame n as seen from the world (SPEC §1: n = body frame at start).
+    """The navigation frame n as seen from the world (n = body frame at start, paper §7.2).
 
     Attributes
     ----------
@@ -111,7 +111,7 @@ class NavFrame:
 
         With ``level=True`` only the start's position and yaw are kept (n's z axis points
         up, as for a navigator that knows its initial roll and pitch); the default follows
-        SPEC §1 to the letter, roll and pitch included.
+        paper §7.2 to the letter, roll and pitch included.
         """
         if level:
             start_pose = Pose(start_pose.x, start_pose.y, start_pose.z, 0.0, 0.0, start_pose.yaw)

@@ -1,5 +1,5 @@
 """The closed loop: simulated LMS 200, gyro and encoders → the C++ navigation cycle →
-(v, ω) → the simulated P3-DX (SPEC §9, §11).
+(v, ω) → the simulated P3-DX (paper §7.1; docs/simulator.md).
 
 Every 7 scans (93.3 ms) one :class:`ptinav.core.NavigationCycle` call turns the scans and
 the odometry samples since the last cycle into a command, exactly as on the robot. The
@@ -49,7 +49,7 @@ class LoopParams:
         n (z up, the start's position and heading), as a vertical gyro or an inclinometer
         at standstill would give them (True). Slopes are then measured against gravity, not
         against the attitude the robot happened to start with. False: n is the body frame
-        at the start (SPEC §1 to the letter).
+        at the start (paper §7.2 to the letter).
     gyro_calibration_s : float
         Before the task the robot stands still this long [s] and the mean gyro rate is
         taken as the gyro's bias, subtracted from every sample the navigator gets (5; 0:
@@ -104,7 +104,7 @@ class CycleRecord:
 
 @dataclass
 class SimResult:
-    """Outcome of one simulated run (SPEC §11 metrics)."""
+    """Outcome of one simulated run (the metrics of docs/run-format.md)."""
 
     scenario: Scenario
     ti_mode: str
@@ -149,7 +149,7 @@ class SimResult:
                 f"max roll {self.max_roll_deg:.1f}°, max pitch {self.max_pitch_deg:.1f}°")
 
     def metrics(self) -> dict:
-        """metrics.json of SPEC §11, plus the failure reason."""
+        """metrics.json (docs/run-format.md), plus the failure reason."""
         return {
             "scenario": self.scenario.name, "ti_mode": self.ti_mode, "seed": self.seed,
             "reached_goal": self.reached_goal, "collided": self.collided, "stalled": self.stalled,
@@ -170,8 +170,8 @@ class SimResult:
 
 def navigation_params_for(scenario: Scenario, ti_mode: str, base: Optional[NavigationParams],
                           loop: LoopParams) -> NavigationParams:
-    """The navigator's parameters for a scenario: ``base`` (defaults: SPEC) with the
-    steering's goal tolerance set from the scenario's and the TI mode chosen."""
+    """The navigator's parameters for a scenario: ``base`` (default: ``NavigationParams()``)
+    with the steering's goal tolerance set from the scenario's and the TI mode chosen."""
     base = base or NavigationParams()
     steering = replace(base.steering, goal_tolerance_m=loop.goal_margin * scenario.goal.tolerance)
     return replace(base, ti_mode=ti_mode, steering=steering)
@@ -189,12 +189,12 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     scenario : Scenario
         The world, start, goal and time limit.
     ti_mode : {"polar", "conventional"}
-        Traversability index of the navigator (SPEC §6).
+        Traversability index of the navigator (docs/traversability.md).
     seed : int, optional
         Seed of every random source (terrain noise stays the scenario's own
         ``world.seed``); default: the scenario's seed.
     params : NavigationParams, optional
-        Navigator parameters (default: SPEC defaults).
+        Navigator parameters (default: ``NavigationParams()``).
     loop : LoopParams
         Goal margin and give-up rules.
     on_cycle : callable, optional
@@ -233,7 +233,7 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     gx, gy = scenario.goal.xy
     goal_n = frame.to_nav(Pose(gx, gy, origin.z, 0.0, 0.0, 0.0))
     # In a level frame the navigator starts with the measured roll and pitch; in the body
-    # frame of the start (SPEC §1) its start pose is the identity.
+    # frame of the start (paper §7.2) its start pose is the identity.
     cycle.reset(frame.to_nav(start), robot.t, (goal_n.x, goal_n.y))
     ticks_per_m = robot.params.ticks_per_m
     k_scans = nav_params.scans_per_cycle

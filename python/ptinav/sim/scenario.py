@@ -1,4 +1,4 @@
-"""Scenario files of the urban-terrain simulator (SPEC §11, docs/simulator.md).
+"""Scenario files of the urban-terrain simulator (docs/simulator.md, "Scenario files").
 
 A scenario is a TOML file (or the same structure built in Python): the world's extent and
 raster, the start and the goal, a time limit, and an ordered list of terrain features
@@ -6,7 +6,7 @@ raster, the start and the goal, a time limit, and an ordered list of terrain fea
 whose message starts with the dotted key, e.g. ``features[2].size: must be two positive
 numbers`` (list indices count from 0).
 
-Angles are degrees in the file (``yaw``), as SPEC §11 fixes; the Python classes name them
+Angles are degrees in the file (``yaw``), as the file format fixes; the Python classes name them
 ``yaw_deg`` and offer ``yaw_rad``. Everything else is SI.
 """
 
@@ -383,7 +383,7 @@ _FEATURE_KINDS = {"box": Box, "ramp": Ramp, "bumps": Bumps}
 
 @dataclass(frozen=True)
 class Scenario:
-    """A whole scenario (SPEC §11).
+    """A whole scenario (docs/simulator.md, "Scenario files").
 
     Attributes
     ----------
@@ -445,7 +445,7 @@ class Scenario:
 
     # -- serialisation -----------------------------------------------------------------
     def to_dict(self) -> dict:
-        """The scenario as the TOML structure of SPEC §11 (keys as in the file)."""
+        """The scenario as the TOML structure of docs/simulator.md (keys as in the file)."""
         d: dict = {"name": self.name}
         if self.description:
             d["description"] = self.description
@@ -578,7 +578,7 @@ def _build(prefix: str, cls, kwargs: dict):
 
 
 def scenario_from_dict(data: Mapping[str, Any], default_name: str = "scenario") -> Scenario:
-    """Build a :class:`Scenario` from the TOML structure of SPEC §11.
+    """Build a :class:`Scenario` from the TOML structure of docs/simulator.md.
 
     Parameters
     ----------

@@ -2,7 +2,7 @@
 (docs/simulator.md, "Terrain").
 
 A :class:`Terrain` holds heights and material reflectivities on nodes (r, c) at
-x = c·res, y = r·res (rows go with +y, columns with +x, as the core's maps, SPEC §10);
+x = c·res, y = r·res (rows go with +y, columns with +x, as the core's maps, docs/conventions.md);
 between nodes the surface is bilinear. It is built from a :class:`Scenario` by
 rasterising its features in order (box, ramp, bumps on yaw-rotated rectangles, with the
 ops ``max``/``set``/``add``) and adding seeded ground roughness. The same surface is seen

@@ -99,7 +99,7 @@ def parse_address(text: Optional[str], default_port: int = DEFAULT_PORT) -> Tupl
 
 
 def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> Tuple[float, float, float, float]:
-    """(x, y, z, w) of R = Rz(yaw)·Ry(pitch)·Rx(roll) (SPEC §1)."""
+    """(x, y, z, w) of R = Rz(yaw)·Ry(pitch)·Rx(roll) (docs/conventions.md)."""
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
@@ -247,7 +247,7 @@ class LiveView:
                            traversability=None, yaw: float = 0.0) -> bool:
         """A square of the terrain map: ``elevation[r, c]`` [m] (NaN unseen) is the cell
         whose corner is at ``origin_xy`` + (c, r)·cell_size along axes turned by ``yaw``
-        [rad] in ``fixed_frame`` (SPEC §10 layout); ``traversability`` (same shape, NaN
+        [rad] in ``fixed_frame`` (docs/conventions.md); ``traversability`` (same shape, NaN
         unknown) is optional."""
         e = np.asarray(elevation, dtype=np.float32)
         if e.ndim != 2:

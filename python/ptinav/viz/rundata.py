@@ -100,7 +100,7 @@ class RunData:
 
     # -- the terrain map as grids ---------------------------------------------------------
     def map_grid(self, margin: int = 0) -> dict:
-        """The map as dense grids in the navigation frame (SPEC §10 layout: rows +y,
+        """The map as dense grids in the navigation frame (docs/conventions.md layout: rows +y,
         columns +x): ``elevation`` [m] (NaN unseen), ``certainty`` (0 unseen), ``seen``,
         ``i0``, ``j0`` (cell of element [0, 0]) and ``cell_size`` [m]; ``margin`` unseen
         cells are added around the seen ones."""
