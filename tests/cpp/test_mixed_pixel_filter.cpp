@@ -1,4 +1,4 @@
-// Mixed-pixel and noise removal by reflectivity (paper §4.1, SPEC §4): hand-built labels
+// Mixed-pixel and noise removal by reflectivity (paper §4.1): hand-built labels
 // for the border and gap rules, and scans through the segmenter for the whole stage.
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-// PTI histogram (paper §6, Eqs. 17–20, SPEC §7): sectors, magnitudes, unknown cells, the
+// PTI histogram (paper §6, Eqs. 17–20): sectors, magnitudes, unknown cells, the
 // polar evaluation of each cell's TI, and the window decision.
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-// EKF line segmentation (Eqs. 1–10, SPEC §3): values derived by hand from the equations
+// EKF line segmentation (Eqs. 1–10, docs/scan-preprocessing.md): values derived by hand from the equations
 // and scans built from the sensor geometry (Eq. 11).
 #include <gtest/gtest.h>
 
@@ -15,8 +15,8 @@ using namespace ptinav;
 
 namespace {
 
-constexpr double kSigmaR = 0.010;  // SPEC §3 default σ_r [m]
-constexpr double kSigmaQ = 0.005;  // SPEC §3 default σ_q [m]
+constexpr double kSigmaR = 0.010;  // default σ_r [m] (docs/scan-preprocessing.md)
+constexpr double kSigmaQ = 0.005;  // default σ_q [m] (docs/scan-preprocessing.md)
 
 // Ranges of the 151 central beams (β = −75° … +75°) of the tilted scanner on a flat floor
 // at height floor_z in the body frame: each beam's ray intersected with the plane. The

@@ -1,4 +1,4 @@
-// Steering (paper §6, ref. [14]; SPEC §7): valleys, hysteresis, the winning valley,
+// Steering (paper §6, ref. [14]; docs/steering.md): valleys, hysteresis, the winning valley,
 // velocity rules, limits, stopping — and the default thresholds against the histograms
 // of a curb, ramps and flat ground (docs/steering.md).
 #include <gtest/gtest.h>

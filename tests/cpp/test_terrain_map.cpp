@@ -1,4 +1,4 @@
-// Extended terrain map (Eqs. 12–14, SPEC §5): values derived by hand from the equations,
+// Extended terrain map (Eqs. 12–14, docs/terrain-map.md): values derived by hand from the equations,
 // and drives past curbs, ramps and boxes ray-cast from the sensor model.
 #include <gtest/gtest.h>
 
@@ -16,10 +16,10 @@ using namespace ptinav;
 
 namespace {
 
-constexpr double kAxleHeight = 0.0975;  // P3-DX wheel radius (195 mm wheels), SPEC §1
+constexpr double kAxleHeight = 0.0975;  // P3-DX wheel radius (195 mm wheels), docs/conventions.md
 constexpr double kGround = -kAxleHeight;  // flat ground in n for a robot standing at z = 0
 
-// Bearings β_i = (i − 90)° for i = first … last (SPEC §2).
+// Bearings β_i = (i − 90)° for i = first … last (docs/conventions.md).
 Eigen::VectorXd bearings_deg(int first_deg, int last_deg) {
   Eigen::VectorXd b(last_deg - first_deg + 1);
   for (int k = 0; k < b.size(); ++k) b[k] = deg2rad(first_deg + k);
@@ -79,7 +79,7 @@ struct DriveResult {
   int registered = 0;
 };
 
-// Drives along +x on flat ground at 0.5 m/s, one scan every 13.3 ms (SPEC §2), from x0 to
+// Drives along +x on flat ground at 0.5 m/s, one scan every 13.3 ms (paper §7.2), from x0 to
 // x1, registering ray-cast scans of `height` (bearings −45° … +45°).
 DriveResult drive(TerrainMap& map, const HeightField& height, double x0, double x1,
                   const std::function<void(int, const Pose&)>& after_scan = nullptr) {

@@ -1,4 +1,4 @@
-// Traversability (paper §5, Eqs. 15–16, SPEC §6): plane fits, closed-form TIs on ramps,
+// Traversability (paper §5, Eqs. 15–16): plane fits, closed-form TIs on ramps,
 // unknown patches, grid edges, and the batch fitter against a direct per-patch fit.
 #include <gtest/gtest.h>
 
@@ -17,7 +17,7 @@ namespace {
 constexpr double kCell = 0.08;
 
 // A plane rising with slope `slope_rad` along the fall-line direction `gamma_rad`:
-// h = tan(s)·(x cos γ + y sin γ) + offset, x = c·cell, y = r·cell (SPEC §10).
+// h = tan(s)·(x cos γ + y sin γ) + offset, x = c·cell, y = r·cell (docs/conventions.md).
 GridD ramp(int rows, int cols, double slope_rad, double gamma_rad, double offset = 0.3) {
   GridD e(rows, cols);
   for (int r = 0; r < rows; ++r) {
@@ -280,7 +280,7 @@ TEST(PatchFitter, SubRectangleAndReuseGiveTheSameFits) {
 }
 
 TEST(SlopeDeg, PicksTheLargerOfRollAndPitch) {
-  // A plane tilted about both axes, checked against asin/atan2 of SPEC §6 directly.
+  // A plane tilted about both axes, checked against asin/atan2 of docs/traversability.md directly.
   const Eigen::Vector3d n = Eigen::Vector3d(0.3, -0.2, 0.9).normalized();
   for (double yaw = 0.0; yaw < kTwoPi; yaw += 0.37) {
     const RollPitch rp = roll_pitch_on_plane(n, yaw);

@@ -1,5 +1,5 @@
 """Drivers against emulators over pseudo-terminals (and TCP for the P3-DX): start-up
-sequences, streaming, faults and the typed errors (SPEC §8)."""
+sequences, streaming, faults and the typed errors (docs/devices.md)."""
 
 import math
 import time

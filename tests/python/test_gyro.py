@@ -1,4 +1,4 @@
-"""Crossbow VG700M protocol (SPEC §8, VG700M User's Manual): commands, packets, checksum,
+"""Crossbow VG700M protocol (VG700M User's Manual, docs/devices.md): commands, packets, checksum,
 conversions, REP-103 axes, and the packet parser."""
 
 import math

@@ -1,4 +1,4 @@
-"""SICK LMS 2xx protocol (SPEC §8): CRC, telegrams, streaming parser, 0xB0/0xC4, status,
+"""SICK LMS 2xx protocol (docs/devices.md): CRC, telegrams, streaming parser, 0xB0/0xC4, status,
 configuration. Example telegrams are the complete ones printed in the SICK documents."""
 
 import math

@@ -1,4 +1,4 @@
-"""Pioneer P3-DX / ARCOS protocol (SPEC §8): checksum, command packets, SIP, encoder
+"""Pioneer P3-DX / ARCOS protocol (P3OM ch. 6, docs/devices.md): checksum, command packets, SIP, encoder
 packet, SYNC2 reply, odometry unwrapping and the streaming parser."""
 
 import math

@@ -1,5 +1,5 @@
-"""Python face of scan preprocessing (Eqs. 1–10, paper §4.1): the SPEC §10 contract,
-argument errors, and properties of arbitrary scans."""
+"""Python face of scan preprocessing (Eqs. 1–10, paper §4.1): the public contract
+(docs/conventions.md), argument errors, and properties of arbitrary scans."""
 
 import math
 
@@ -44,7 +44,7 @@ def mixed_pixel_scan():
     return r, refl
 
 
-# --- contract (SPEC §10) ------------------------------------------------------------
+# --- contract (docs/conventions.md) ------------------------------------------------
 
 def test_floor_ranges_lie_on_the_floor():
     r, beta = floor_ranges()
@@ -169,7 +169,7 @@ def test_bad_arguments_are_value_errors_naming_the_argument(call, name):
 
 def nearest_segment(labels, i, step):
     """Walk from i over isolated returns; the segment index reached, or None at a gap or
-    the border (SPEC §4, as docs/scan-preprocessing.md reads it)."""
+    the border (docs/scan-preprocessing.md, "Mixed-pixel and noise removal")."""
     j = i + step
     while 0 <= j < len(labels) and labels[j] == LABEL_ISOLATED:
         j += step

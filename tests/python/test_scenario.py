@@ -1,4 +1,4 @@
-"""Scenario files (SPEC §11): bundled scenarios, validation errors that name the key, and
+"""Scenario files (docs/simulator.md): bundled scenarios, validation errors that name the key, and
 round trips between the Python API and TOML."""
 
 import copy

@@ -1,4 +1,4 @@
-"""The bundled scenarios in closed loop: the behaviours the paper reports (SPEC §9).
+"""The bundled scenarios in closed loop: the behaviours the paper reports (paper §7, docs/scenarios.md).
 
 Every case runs ``run_simulation`` (no plots) for five seeds, which vary the sensor and
 robot noise (docs/scenarios.md has the 20-seed rates). The runs are spread over two
@@ -226,7 +226,7 @@ def test_loop_params_reject_impossible_values_naming_the_field(field, value):
 
 def test_a_level_start_gives_the_navigator_the_start_attitude_and_the_other_the_identity():
     # The boxes start stands on rough ground, pitched by about 1.5°: in a level frame the
-    # navigator's attitude follows the true one; in the body frame of the start (SPEC §1)
+    # navigator's attitude follows the true one; in the body frame of the start (paper §7.2)
     # the start attitude reads zero and the frame carries the tilt.
     from dataclasses import replace
 

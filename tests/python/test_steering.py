@@ -1,4 +1,4 @@
-"""Steering (VFH+-style, SPEC §7): the Python face, its commands and limits."""
+"""Steering (VFH+-style, docs/steering.md): the Python face, its commands and limits."""
 
 import dataclasses
 import math

@@ -1,4 +1,4 @@
-"""Python face of the extended terrain map (Eqs. 12–14, SPEC §5): values derived by hand,
+"""Python face of the extended terrain map (Eqs. 12–14, docs/terrain-map.md): values derived by hand,
 argument checks, and property tests on arbitrary input."""
 
 import math
@@ -18,7 +18,7 @@ from ptinav.core import (
     scan_to_points,
 )
 
-GROUND = -0.0975  # flat ground in n: the body origin is the axle, 97.5 mm up (SPEC §1)
+GROUND = -0.0975  # flat ground in n: the body origin is the axle, 97.5 mm up (docs/conventions.md)
 
 
 def flat_ranges(bearings, mount=MountParams()):

@@ -152,7 +152,7 @@ def test_write_run_figures_draws_terrain_maps_and_animation(figures):
 def test_histograms_are_drawn_exactly_when_their_moments_exist(figures):
     result, out, written, notes = figures
     names = {p.name for p in written}
-    # A 12 cm curb straight ahead raises a PTI hill over the target direction (SPEC §9).
+    # A 12 cm curb straight ahead raises a PTI hill over the target direction (paper §7.1, Fig. 7b).
     ia = find_avoidance_start(result.records, result.nav_yaw_offset)
     assert ia is not None and "histogram_avoidance.png" in names
     r = result.records[ia]
