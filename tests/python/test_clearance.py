@@ -49,7 +49,7 @@ def test_each_cycle_reports_the_corridor_of_every_sector():
 @pytest.mark.parametrize("seed", [5, 8])
 def test_streets_where_the_pti_alone_collides_end_safely(seed):
     # urban-5: the PTI alone drives off the edge of the world it never saw; urban-8: a
-    # wheel clips a ramp's side face (docs/clearance.md, "Evidence").
+    # wheel clips a ramp's side face (docs/clearance.md, "Tests").
     scenario = generate_urban_scenario(seed)
     r = run_simulation(scenario, params=NavigationParams(clearance=SAFE), keep_records=False)
     assert not (r.collided or r.stalled or r.tipped), r.verdict
