@@ -77,3 +77,26 @@ def test_a_missing_foxglove_names_the_pip_command(scenario_file, tmp_path, capsy
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert "pip install 'ptinav[viz]'" in err and "\n" not in err and "Traceback" not in err
+
+
+def test_sim_with_open3d_missing_a_system_library_names_the_debian_packages(scenario_file, tmp_path,
+                                                                            capsys, monkeypatch):
+    # Open3D installed, libusb absent: the import fails in the loader, not in pip's domain.
+    import importlib
+
+    real = importlib.import_module
+
+    def open3d_without_libusb(name, *a, **k):
+        if name == "open3d" or name.startswith("open3d."):
+            raise ImportError("libusb-1.0.so.0: cannot open shared object file: No such file or directory")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(importlib, "import_module", open3d_without_libusb)
+    out = tmp_path / "r"
+    assert cli.main(["sim", str(scenario_file), "--out", str(out), "--no-animation"]) == 1
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if "cloud.png skipped" in ln]
+    assert len(lines) == 1, lines
+    assert "libusb-1.0.so.0" in lines[0]
+    assert "apt install libusb-1.0-0 libegl1 libegl-mesa0 libgl1-mesa-dri" in lines[0]
+    assert "pip install" not in lines[0]
+    assert (out / "terrain.png").is_file() and not (out / "cloud.png").exists()

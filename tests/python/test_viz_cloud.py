@@ -162,6 +162,24 @@ def test_missing_open3d_gives_the_pip_command_in_one_line(run_dir, tmp_path, mon
     assert not (tmp_path / "x.png").exists()
 
 
+def test_open3d_missing_a_system_library_names_it_and_apt_in_one_line(run_dir, tmp_path, monkeypatch,
+                                                                      capsys):
+    real = importlib.import_module
+
+    def open3d_without_libusb(name, *a, **k):
+        if name == "open3d" or name.startswith("open3d."):
+            raise ImportError("libusb-1.0.so.0: cannot open shared object file: No such file or directory")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(importlib, "import_module", open3d_without_libusb)
+    assert cli.main(["view", str(run_dir), "--png", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err
+    assert "libusb-1.0.so.0" in err and "apt install libusb-1.0-0 libegl1 libegl-mesa0 libgl1-mesa-dri" in err
+    assert "pip install" not in err
+    assert not (tmp_path / "x.png").exists()
+
+
 def test_interactive_view_without_display_says_to_use_png(run_dir, monkeypatch, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)

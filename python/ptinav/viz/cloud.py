@@ -18,7 +18,7 @@ from typing import Iterator, List, Optional
 
 import numpy as np
 
-from ptinav.viz import MissingExtra, require
+from ptinav.viz import OPEN3D_DEBIAN_PACKAGES, MissingExtra, require
 from ptinav.viz.rundata import RunData
 
 COLORS = ("elevation", "reflectivity")
@@ -28,7 +28,7 @@ UNKNOWN_RGB = (0.55, 0.55, 0.55)
 
 
 def _o3d():
-    o3d = require("open3d", "the terrain cloud (Open3D)")
+    o3d = require("open3d", "the terrain cloud (Open3D)", OPEN3D_DEBIAN_PACKAGES)
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
     return o3d
 
@@ -192,7 +192,8 @@ def render_png(run: RunData, path, color: str = "elevation", layer: str = "point
     Raises
     ------
     MissingExtra
-        Open3D is not installed.
+        Open3D is not installed (:class:`~ptinav.viz.MissingSystemLibrary`: it is, but a
+        shared library it loads is missing).
     RuntimeError
         Open3D could not make a rendering context (the message says why).
     """
@@ -205,8 +206,8 @@ def render_png(run: RunData, path, color: str = "elevation", layer: str = "point
     with _quiet_stderr() as notes:
         ok = vis.create_window(window_name="ptinav", width=int(width), height=int(height), visible=False)
     if not ok:
-        raise RuntimeError("Open3D could not create an offscreen window (needs Debian libegl1 "
-                           f"libegl-mesa0 libgl1-mesa-dri): {' '.join(notes).strip()[:200]}")
+        raise RuntimeError("Open3D could not create an offscreen window (on Debian: apt install "
+                           f"{' '.join(OPEN3D_DEBIAN_PACKAGES)}): {' '.join(notes).strip()[:200]}")
     try:
         for g in geoms:
             vis.add_geometry(g)
