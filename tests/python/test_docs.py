@@ -16,8 +16,9 @@ TEXT_SUFFIXES = {".py", ".hpp", ".cpp", ".h", ".md", ".toml", ".txt", ".cmake", 
                  ".yaml", ".cfg", ".ini", ".json", ".in"}
 SKIP_PARTS = {"__pycache__", ".pytest_cache", "build", ".venv"}
 
-#: A specification document that is not part of the repository, cited by name.
-OUTSIDE_DOCUMENT = re.compile(r"\bSPEC\b|\bSPEC\.md\b|\bspec\.md\b")
+#: A specification document that is not part of the repository, cited by name, or a
+#: numbered request of a tracker a clone does not hold ("issue 6").
+OUTSIDE_DOCUMENT = re.compile(r"\bSPEC\b|\bSPEC\.md\b|(?i:\bspec\.md\b|\bissues? #?[0-9]+\b)")
 #: A docs/ page cited from anywhere (docs/<page>.md).
 DOCS_PAGE = re.compile(r"docs/([A-Za-z0-9_.-]+?\.md)\b")
 #: A docs/ page with the section cited by name: docs/<page>.md, "Section" or (…, ("Section")).

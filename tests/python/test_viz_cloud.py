@@ -1,4 +1,4 @@
-"""Open3D terrain cloud (issue 6): headless renders of a run directory with a curb, the
+"""Open3D terrain cloud (docs/visualisation.md): headless renders of a run directory with a curb, the
 colour layers, 'ptinav view --png', and the one-line message when the extra is missing.
 
 Open3D renders offscreen through EGL here (Debian libegl1, libegl-mesa0,

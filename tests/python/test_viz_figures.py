@@ -1,4 +1,4 @@
-"""Sim figures (issue 4): the Fig. 7 moments found in hand-built cycle records, the
+"""Sim figures (docs/visualisation.md): the Fig. 7 moments found in hand-built cycle records, the
 geometry helpers, and the files write_run_figures draws for a short run."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Live remote view (issue 6): a Foxglove WebSocket round trip on loopback read by a
+"""Live remote view (docs/visualisation.md): a Foxglove WebSocket round trip on loopback read by a
 minimal client of the protocol, the drop counter of the bounded queue, MCAP recording,
 the read-only server, and the simulator bridge.
 

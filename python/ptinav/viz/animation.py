@@ -1,4 +1,4 @@
-"""Animation of a simulated run (issue 4): the robot's footprint driving over the shaded
+"""Animation of a simulated run (docs/visualisation.md): the robot's footprint driving over the shaded
 terrain, beside its live PTI histogram. A GIF through Pillow always; an MP4 too where
 ffmpeg is installed. At most ``max_frames`` frames (cycles are subsampled evenly), so a
 long run still renders in seconds.

@@ -1,4 +1,4 @@
-"""The terrain cloud of a run in Open3D (issue 6; docs/visualisation.md).
+"""The terrain cloud of a run in Open3D (docs/visualisation.md).
 
 The registered laser points (``points.npz``) coloured by elevation or by reflectivity,
 or the navigator's map as a coloured height surface (elevation, or the traversability

@@ -1,4 +1,4 @@
-"""Live remote view of a run (issue 6; docs/visualisation.md): pose, each cycle's laser
+"""Live remote view of a run (docs/visualisation.md): pose, each cycle's laser
 points, the local map, the PTI histogram, the chosen heading and the commands, streamed
 over the Foxglove WebSocket protocol (foxglove-sdk) and optionally recorded to MCAP.
 

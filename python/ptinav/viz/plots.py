@@ -1,4 +1,4 @@
-"""Static figures of a simulated run (issue 4; docs/visualisation.md): the terrain with
+"""Static figures of a simulated run (docs/visualisation.md): the terrain with
 the trajectory, the navigator's maps, and the PTI histograms at the moments of the
 paper's Fig. 7b/7c. matplotlib with the Agg backend: no display is needed.
 """
