@@ -1,4 +1,4 @@
-"""Open3D terrain cloud (issue 6): headless renders of a run directory with a curb, the
+"""Open3D terrain cloud (docs/visualisation.md): headless renders of a run directory with a curb, the
 colour layers, 'ptinav view --png', and the one-line message when the extra is missing.
 
 Open3D renders offscreen through EGL here (Debian libegl1, libegl-mesa0,
@@ -159,6 +159,24 @@ def test_missing_open3d_gives_the_pip_command_in_one_line(run_dir, tmp_path, mon
     assert cli.main(["view", str(run_dir), "--png", str(tmp_path / "x.png")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "pip install 'ptinav[viz]'" in err and "Traceback" not in err
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_open3d_missing_a_system_library_names_it_and_apt_in_one_line(run_dir, tmp_path, monkeypatch,
+                                                                      capsys):
+    real = importlib.import_module
+
+    def open3d_without_libusb(name, *a, **k):
+        if name == "open3d" or name.startswith("open3d."):
+            raise ImportError("libusb-1.0.so.0: cannot open shared object file: No such file or directory")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(importlib, "import_module", open3d_without_libusb)
+    assert cli.main(["view", str(run_dir), "--png", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err
+    assert "libusb-1.0.so.0" in err and "apt install libusb-1.0-0 libegl1 libegl-mesa0 libgl1-mesa-dri" in err
+    assert "pip install" not in err
     assert not (tmp_path / "x.png").exists()
 
 
