@@ -62,30 +62,37 @@ Pattern footprint_pattern(int n) {
 
 HeightField::HeightField(int rows, int cols, double resolution_m, std::vector<float> heights_m,
                          std::vector<float> reflectivity, int block_cells)
-    : rows_(rows), cols_(cols), res_(resolution_m), h_(std::move(heights_m)),
-      refl_(std::move(reflectivity)), block_(block_cells) {
+    : rows_(rows), cols_(cols), res_(resolution_m), block_(block_cells) {
   if (rows < 2 || cols < 2) throw std::invalid_argument("HeightField: rows and cols must be >= 2");
   if (!(resolution_m > 0.0) || !std::isfinite(resolution_m)) {
     throw std::invalid_argument("HeightField: resolution_m must be finite and > 0");
   }
   const size_t n = static_cast<size_t>(rows) * static_cast<size_t>(cols);
-  if (h_.size() != n) throw std::invalid_argument("HeightField: heights_m must hold rows*cols values");
-  if (refl_.size() != n) {
+  if (heights_m.size() != n) throw std::invalid_argument("HeightField: heights_m must hold rows*cols values");
+  if (reflectivity.size() != n) {
     throw std::invalid_argument("HeightField: reflectivity must hold rows*cols values");
   }
   if (block_cells < 1) throw std::invalid_argument("HeightField: block_cells must be >= 1");
   min_h_ = kInf;
   max_h_ = -kInf;
-  for (float v : h_) {
+  for (float v : heights_m) {
     if (!std::isfinite(v)) throw std::invalid_argument("HeightField: heights_m must be finite");
     min_h_ = std::min(min_h_, static_cast<double>(v));
     max_h_ = std::max(max_h_, static_cast<double>(v));
   }
-  for (float v : refl_) {
+  for (float v : reflectivity) {
     if (!(v >= 0.0f && v <= 1.0f)) {
       throw std::invalid_argument("HeightField: reflectivity must lie in [0, 1]");
     }
   }
+  // Each node's height and material side by side: a hit reads both from one cache line.
+  nodes_.resize(2 * n);
+  for (size_t k = 0; k < n; ++k) {
+    nodes_[2 * k] = heights_m[k];
+    nodes_[2 * k + 1] = reflectivity[k];
+  }
+  std::vector<float>().swap(heights_m);
+  std::vector<float>().swap(reflectivity);
   // Block (br, bc) covers cells [bc·B, (bc+1)·B) × [br·B, (br+1)·B), hence the nodes up
   // to and including index (bc+1)·B: the bilinear surface of a cell never exceeds its
   // four nodes, so a ray above a block's highest node cannot hit inside the block.
@@ -96,11 +103,11 @@ HeightField::HeightField(int rows, int cols, double resolution_m, std::vector<fl
   const int cells_x = cols_ - 1, cells_y = rows_ - 1;
   cell_max_.resize(static_cast<size_t>(cells_y) * cells_x);
   for (int r = 0; r < cells_y; ++r) {
-    const float* row0 = &h_[static_cast<size_t>(r) * cols_];
-    const float* row1 = row0 + cols_;
+    const float* row0 = &nodes_[2 * static_cast<size_t>(r) * cols_];
+    const float* row1 = row0 + 2 * static_cast<size_t>(cols_);
     float* out = &cell_max_[static_cast<size_t>(r) * cells_x];
     for (int c = 0; c < cells_x; ++c) {
-      out[c] = std::max(std::max(row0[c], row0[c + 1]), std::max(row1[c], row1[c + 1]));
+      out[c] = std::max(std::max(row0[2 * c], row0[2 * c + 2]), std::max(row1[2 * c], row1[2 * c + 2]));
     }
   }
   block_cols_ = (cells_x + block_ - 1) / block_;
@@ -112,8 +119,8 @@ HeightField::HeightField(int rows, int cols, double resolution_m, std::vector<fl
       const int c0 = bc * block_, c1 = std::min((bc + 1) * block_, cols_ - 1);
       float m = -std::numeric_limits<float>::max();
       for (int r = r0; r <= r1; ++r) {
-        const float* row = &h_[static_cast<size_t>(r) * cols_];
-        for (int c = c0; c <= c1; ++c) m = std::max(m, row[c]);
+        const float* row = &nodes_[2 * static_cast<size_t>(r) * cols_];
+        for (int c = c0; c <= c1; ++c) m = std::max(m, row[2 * c]);
       }
       block_max_[static_cast<size_t>(br) * block_cols_ + bc] = m;
     }
@@ -136,9 +143,8 @@ double HeightField::height_clamped(double x, double y) const {
   int r = std::min(static_cast<int>(fy), rows_ - 2);
   fx -= c;
   fy -= r;
-  const float* p0 = &h_[static_cast<size_t>(r) * cols_ + c];
-  const float* p1 = p0 + cols_;
-  const double h00 = p0[0], h01 = p0[1], h10 = p1[0], h11 = p1[1];
+  const double h00 = node_height(r, c), h01 = node_height(r, c + 1);
+  const double h10 = node_height(r + 1, c), h11 = node_height(r + 1, c + 1);
   return (1.0 - fy) * ((1.0 - fx) * h00 + fx * h01) + fy * ((1.0 - fx) * h10 + fx * h11);
 }
 
@@ -185,14 +191,14 @@ void HeightField::surface(double x, double y, Eigen::Vector3d& normal, double& r
   // The material, as reflectivity().
   const int cn = std::min(round_nonneg_int(qx), cols_ - 1);
   const int rn = std::min(round_nonneg_int(qy), rows_ - 1);
-  reflectivity = refl_[static_cast<size_t>(rn) * cols_ + cn];
+  reflectivity = nodes_[2 * (static_cast<size_t>(rn) * cols_ + cn) + 1];
 }
 
 double HeightField::reflectivity(double x, double y) const {
   if (!(x >= 0.0 && y >= 0.0 && x <= extent_x_m() && y <= extent_y_m())) return 0.0;
   const int c = std::min(round_nonneg_int(x / res_), cols_ - 1);
   const int r = std::min(round_nonneg_int(y / res_), rows_ - 1);
-  return refl_[static_cast<size_t>(r) * cols_ + c];
+  return nodes_[2 * (static_cast<size_t>(r) * cols_ + c) + 1];
 }
 
 namespace {

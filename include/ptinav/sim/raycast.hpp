@@ -55,7 +55,7 @@ class HeightField {
   int block_cells() const { return block_; }           ///< side of a skip block [cells]
 
   /// Height of node (r, c) [m]; no bounds check.
-  double node_height(int r, int c) const { return h_[static_cast<size_t>(r) * cols_ + c]; }
+  double node_height(int r, int c) const { return nodes_[2 * (static_cast<size_t>(r) * cols_ + c)]; }
 
   /// Bilinear height at (x, y) [m]; NaN outside the field.
   double height(double x, double y) const;
@@ -100,7 +100,8 @@ class HeightField {
  private:
   int rows_, cols_;
   double res_;
-  std::vector<float> h_, refl_;
+  // Node (r, c)'s height at 2·(r·cols + c), its material right after it.
+  std::vector<float> nodes_;
   int block_, block_rows_, block_cols_, super_rows_, super_cols_;
   std::vector<float> cell_max_, block_max_, super_max_;
   double level_size_[3], level_inv_[3];
