@@ -46,12 +46,21 @@ LMS_NO_ECHO_MM = 8191
 #: Dazzle (receiver blinded), mm mode. The model never produces it; listed for emulators.
 LMS_DAZZLE_MM = 8190
 
+# LmsScan.noise of every scan without noise returns (read-only, shared).
+_NO_NOISE = np.zeros(LMS_N_BEAMS, dtype=bool)
+_NO_NOISE.setflags(write=False)
+
+
+def _between(a: Pose, b: Pose, u: float) -> tuple:
+    """(x, y, z, roll, pitch, yaw) a fraction u from a to b (see :func:`pose_between`)."""
+    dyaw = (b.yaw - a.yaw + math.pi) % (2.0 * math.pi) - math.pi
+    return (a.x + u * (b.x - a.x), a.y + u * (b.y - a.y), a.z + u * (b.z - a.z),
+            a.roll + u * (b.roll - a.roll), a.pitch + u * (b.pitch - a.pitch), a.yaw + u * dyaw)
+
 
 def pose_between(a: Pose, b: Pose, u: float) -> Pose:
     """The pose a fraction u from a to b: linear, yaw along the shorter arc (as the caster)."""
-    dyaw = (b.yaw - a.yaw + math.pi) % (2.0 * math.pi) - math.pi
-    return Pose(a.x + u * (b.x - a.x), a.y + u * (b.y - a.y), a.z + u * (b.z - a.z),
-                a.roll + u * (b.roll - a.roll), a.pitch + u * (b.pitch - a.pitch), a.yaw + u * dyaw)
+    return Pose(*_between(a, b, u))
 
 
 def lms_bearings() -> np.ndarray:
@@ -303,9 +312,11 @@ class Lms200Model:
             # the last; beam i fires at t + i·Δt whether or not it is simulated, so the subset
             # is cast between the poses of its own first and last beams.
             lo, hi = self._cast
-            pose, end = pose_between(pose, end, lo / (LMS_N_BEAMS - 1)), pose_between(pose, end, hi / (LMS_N_BEAMS - 1))
-        first = pose._native()
-        last = first if end is pose else end._native()
+            first = _core._Pose(*_between(pose, end, lo / (LMS_N_BEAMS - 1)))
+            last = _core._Pose(*_between(pose, end, hi / (LMS_N_BEAMS - 1)))
+        else:
+            first = pose._native()
+            last = first if end is pose else end._native()
         p = self.params
         if p.noise_return_probability == 0.0:
             # Casting and the device side in one native call (_measure's arithmetic, see
@@ -317,8 +328,7 @@ class Lms200Model:
                 p.range_noise_std_m, p.max_range_m, p.quantize_mm)
             return LmsScan(t=float(t), bearings=self._bearings, ranges=ranges, reflectivity=refl,
                            valid=valid, range_mm=range_mm, beam_interval_s=p.beam_interval_s,
-                           true_ranges=true_ranges, mixed=mixed,
-                           noise=np.zeros(LMS_N_BEAMS, dtype=bool))
+                           true_ranges=true_ranges, mixed=mixed, noise=_NO_NOISE)
         rng_true, remission, echo, mixed, _gap = _core.sim_cast_scan(
             self.terrain._native, first, last, self._native_mount, self._bearing_list,
             self._native_params)

@@ -466,7 +466,7 @@ class P3dxModel:
 
         self._v = 0.0
         self._omega = 0.0
-        self._rates = np.zeros(3)
+        self._rates = (0.0, 0.0, 0.0)  # body rates of the last substep [rad/s]
         self.collided = False
         self.stalled = False
         self.tipped = False
@@ -515,7 +515,7 @@ class P3dxModel:
     @property
     def true_body_rates(self) -> np.ndarray:
         """True body angular rates over the last substep [rad/s] (no bias, no noise)."""
-        return self._rates.copy()
+        return np.array(self._rates, dtype=float)
 
     @property
     def gyro_bias(self) -> np.ndarray:
@@ -675,7 +675,7 @@ class P3dxModel:
         self._t = t_end
         # log(R_oldᵀ R_new) / h, the mean body rate over the substep (_rotation_log).
         rates3 = _core.sim_body_rates(*att_old, self._roll, self._pitch, self._yaw, h)
-        self._rates = np.array(rates3)
+        self._rates = rates3
         rx, ry, rz = rates3
 
         # Encoders: the rolled distance, scaled and with random slip (σ ∝ √distance).
@@ -706,7 +706,7 @@ class P3dxModel:
         sigma = p.gyro_noise_density * math.sqrt(p.gyro_rate_hz)
         t_prev = t_start
         acc = self._gyro_acc
-        bx, by, bz = (float(v) for v in self._gyro_bias)
+        bx, by, bz = self._gyro_bias.tolist()
         while self._next_gyro / p.gyro_rate_hz <= self._t + 1e-9:
             ts = self._next_gyro / p.gyro_rate_hz
             dt_acc = max(0.0, ts - t_prev)

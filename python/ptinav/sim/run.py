@@ -244,7 +244,9 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     refl = np.zeros((k_scans, beams))
     valid = np.zeros((k_scans, beams), dtype=bool)
     gyro_t, gyro_w, enc_t, enc_lr = [], [], [], []
-    last_ticks = np.array(robot.encoder_ticks, dtype=float)
+    # Encoder travel since the last sample [m]: tick differences over ticks per metre, in
+    # Python floats (the samples come a few per cycle).
+    last_l, last_r = (float(v) for v in robot.encoder_ticks)
 
     v_cmd = omega_cmd = 0.0
     records: list = []
@@ -257,22 +259,25 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     gave_up = reached = False
     wall0 = time.perf_counter()
 
+    pose0 = robot.true_pose
     while robot.t < scenario.limits.time_s:
-        pose0, t0 = robot.true_pose, robot.t
+        t0 = robot.t
         step = robot.step(v_cmd, omega_cmd, dt)
         scan = lidar.scan(pose0, t0, pose_end=step.pose)
+        pose0 = step.pose  # the robot's true pose until the next step
         # The scan is stamped at its middle beam, where its pose is interpolated.
         times[k] = t0 + 0.5 * (beams - 1) * scan.beam_interval_s
         ranges[k], refl[k], valid[k] = scan.ranges, scan.reflectivity, scan.valid
         k += 1
         gyro_t.append(step.gyro.t)
         gyro_w.append(step.gyro.rates - gyro_bias)
-        if step.encoders.t.size:
-            ticks = np.column_stack([step.encoders.left, step.encoders.right]).astype(float)
-            inc = np.diff(np.vstack([last_ticks, ticks]), axis=0) / ticks_per_m
-            last_ticks = ticks[-1]
-            enc_t.append(step.encoders.t)
-            enc_lr.append(inc)
+        enc = step.encoders
+        if enc.t.size:
+            enc_t.extend(enc.t.tolist())
+            for left, right in zip(enc.left.tolist(), enc.right.tolist()):
+                left, right = float(left), float(right)
+                enc_lr.append(((left - last_l) / ticks_per_m, (right - last_r) / ticks_per_m))
+                last_l, last_r = left, right
 
         p = step.pose
         path += math.hypot(p.x - prev_xy[0], p.y - prev_xy[1])
@@ -288,8 +293,8 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
         command, diag = cycle.run(
             times, ranges, refl, valid,
             gyro_t=np.concatenate(gyro_t), gyro_rates=np.concatenate(gyro_w),
-            encoder_t=np.concatenate(enc_t) if enc_t else None,
-            encoder_lr=np.concatenate(enc_lr) if enc_lr else None)
+            encoder_t=np.array(enc_t) if enc_t else None,
+            encoder_lr=np.array(enc_lr) if enc_lr else None)
         gyro_t, gyro_w, enc_t, enc_lr = [], [], [], []
         n_cycles += 1
         if on_scans is not None:  # recording hook (ptinav.viz): observes, changes nothing
