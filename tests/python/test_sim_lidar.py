@@ -169,6 +169,19 @@ def test_noise_returns_lie_in_front_of_the_surface_and_are_flagged():
     assert not Lms200Model(t, seed=4).scan(Pose(10.0, 10.0, AXLE, 0.0, 0.0, 0.0)).noise.any()
 
 
+def test_scans_without_noise_returns_share_a_noise_flag_array_nobody_can_write():
+    # Such scans share one all-false array: writing into one scan's flags must fail
+    # rather than mark noise returns in every other scan.
+    t = Terrain.flat((20.0, 20.0))
+    model = Lms200Model(t, seed=4, cast_beams=(15, 165))
+    a = model.scan(Pose(10.0, 10.0, AXLE, 0.0, 0.0, 0.0))
+    b = model.scan(Pose(10.0, 10.0, AXLE, 0.0, 0.0, 0.1))
+    assert a.noise.shape == (181,) and not a.noise.any() and not b.noise.any()
+    with pytest.raises(ValueError):
+        a.noise[0] = True
+    assert not b.noise.any()
+
+
 def test_a_moving_robot_skews_the_scan_between_its_first_and_last_pose():
     t = Terrain.flat((20.0, 20.0))
     lidar = Lms200Model(t, params=EXACT, seed=0)

@@ -201,7 +201,8 @@ class LmsScan:
     mixed : numpy.ndarray, bool[181]
         Ground truth: the beam's spot straddled a depth edge.
     noise : numpy.ndarray, bool[181]
-        Ground truth: the value is a spurious noise return.
+        Ground truth: the value is a spurious noise return (a shared read-only array of
+        False when the model has no noise returns).
     """
 
     t: float
