@@ -309,3 +309,40 @@ TEST(Route, AThreeCentimetreStepIsAnObstacle) {
   r2.reset(6.0, 0.0);
   EXPECT_TRUE(r2.update(low, at(1.0, 0.0), 0.0, ClearZone{}).has_route);
 }
+
+// Where the way turns round a corner, the target is a point the robot's centre reaches in
+// a straight line: aimed 1.2 m along the way instead, the steering would cut the corner
+// across the cells closed beside it (a ramp's side face near its foot, in the benchmark).
+// A point nearer than lookahead_m is put out to it along its direction, so that the
+// steering, which reads the target's distance as the goal's, neither slows down nor stops.
+TEST(Route, TheTargetIsAPointReachedInAStraightLine) {
+  TerrainMap map(map_params());
+  // A wall 1 m high at x ∈ [0.5, 4), y ∈ [0.3, 1.5): the goal lies behind it.
+  fill(map, -2.0, 6.0, -3.0, 4.0, [](double x, double y) {
+    return (x >= 0.5 && x < 4.0 && y >= 0.3 && y < 1.5) ? 1.0 : 0.0;
+  });
+  RoutePlanner r = planner();
+  r.reset(2.0, 3.0);
+  const Pose robot = at(1.0, -0.6, kPi / 2);
+  const RouteState& s = r.update(map, robot, 0.0, ClearZone{});
+  ASSERT_TRUE(s.has_route);
+  const RoutePlanner::Grid g = r.grid();
+  const double cell = r.plan_cell_m();
+  // Along the target's direction, every plan cell up to where the way is left is open.
+  const Eigen::Vector2d from(robot.x, robot.y), u = (s.target - from).normalized();
+  EXPECT_NEAR((s.target - from).norm(), on().lookahead_m, 1e-9);
+  bool left_start = false;
+  for (double d = 0.0; d <= 0.6; d += 0.02) {
+    const Eigen::Vector2d q = from + d * u;
+    const int c = static_cast<int>(std::floor(q.x() / cell)) - g.first_i;
+    const int rr = static_cast<int>(std::floor(q.y() / cell)) - g.first_j;
+    ASSERT_TRUE(c >= 0 && rr >= 0 && c < g.cols && rr < g.rows);
+    const std::uint8_t k = g.kind[static_cast<std::size_t>(rr) * g.cols + c];
+    EXPECT_NE(k, 2) << "an obstacle " << d << " m along the target's direction";
+    if (k != 3) left_start = true;
+    if (left_start) EXPECT_NE(k, 3) << "a closed cell " << d << " m along the target's direction";
+  }
+  // The wall's near face is 0.9 m ahead: the target's direction leads past its end (x < 0.5
+  // less r + d_s), not into it.
+  EXPECT_LT(from.x() + u.x() * (0.9 / std::max(1e-9, u.y())), 0.5);
+}
