@@ -323,7 +323,7 @@ TEST(Route, TheTargetIsAPointReachedInAStraightLine) {
   });
   RoutePlanner r = planner();
   r.reset(2.0, 3.0);
-  const Pose robot = at(1.0, -0.6, kPi / 2);
+  const Pose robot = at(0.7, -0.4, kPi / 2);  // 0.7 m below the wall, near its left end
   const RouteState& s = r.update(map, robot, 0.0, ClearZone{});
   ASSERT_TRUE(s.has_route);
   const RoutePlanner::Grid g = r.grid();
@@ -342,7 +342,7 @@ TEST(Route, TheTargetIsAPointReachedInAStraightLine) {
     if (k != 3) left_start = true;
     if (left_start) EXPECT_NE(k, 3) << "a closed cell " << d << " m along the target's direction";
   }
-  // The wall's near face is 0.9 m ahead: the target's direction leads past its end (x < 0.5
-  // less r + d_s), not into it.
-  EXPECT_LT(from.x() + u.x() * (0.9 / std::max(1e-9, u.y())), 0.5);
+  // The way turns up past the wall's left end 0.6 m from the robot: the target leads left
+  // to that corner first.
+  EXPECT_LT(u.x(), -0.5);
 }
