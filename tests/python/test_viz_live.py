@@ -217,17 +217,145 @@ def test_a_full_queue_drops_and_counts_without_blocking(tmp_path):
     assert "7 dropped" in live.summary()
 
 
-def test_the_summary_does_not_pass_a_slow_clients_losses_off_as_none():
-    # The SDK drops the oldest messages of a client that falls behind its backlog and
-    # reports no count; the summary says so instead of a bare "0 dropped".
-    live = LiveView(port=0, backlog=16)
+def viewer_key(client) -> str:
+    """How the relay names a viewer: the host:port of its connection."""
+    host, port = client.ws.local_address[:2]
+    return f"{host}:{port}"
+
+
+def settled_clients(live, timeout_s: float = 10.0) -> dict:
+    """stats()["clients"] once the relay's counts stop changing for 1 s (it reports them
+    from its own process, at most every 0.2 s)."""
+    last, since, end = None, time.monotonic(), time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        now = live.stats()["clients"]
+        if now != last:
+            last, since = now, time.monotonic()
+        elif time.monotonic() - since >= 1.0:
+            break
+        time.sleep(0.05)
+    return last
+
+
+def test_a_viewer_that_stops_reading_loses_data_frames_counted_for_it_alone():
+    # Two viewers subscribe to /scan; one stops reading. Each point cloud (320 kB) is
+    # published once the reading viewer has the one before, so that one never falls
+    # behind. The stalled viewer's socket buffers fill, then its queue of 8 frames: the
+    # oldest data frames are dropped and counted for it, not for the other; when it reads
+    # again it gets exactly the frames not counted as dropped, in order.
+    live = LiveView(port=0, backlog=8)
+    reading = FoxgloveWsClient(live.port, topics={"/scan"})
+    stalled = FoxgloveWsClient(live.port, topics={"/scan"})
+    key_r, key_s = viewer_key(reading), viewer_key(stalled)
+    n = 120
     try:
-        line = live.summary()
+        assert reading.run_until(lambda: len(reading.subs) == 1)
+        assert stalled.run_until(lambda: len(stalled.subs) == 1)
+        pts = np.zeros((20000, 3))
+        for w in range(100):                             # warm up: both subscriptions live
+            live.publish_scan_points(0.001 * w, pts[:10])
+            if reading.run_until(lambda: reading.messages, 0.2) and \
+                    stalled.run_until(lambda: stalled.messages, 0.2):
+                break
+        for c in (reading, stalled):                     # everything of the warm-up read
+            c.run_until(lambda: False, 0.5)
+        base_r, base_s = len(reading.messages), len(stalled.messages)
+        clients = settled_clients(live)
+        assert base_r and base_s and set(clients) == {key_r, key_s}
+        assert all(c["dropped"] == 0 and c["connected"] for c in clients.values())
+        for k in range(1, n + 1):
+            assert live.publish_scan_points(1.0 + 0.1 * k, pts)
+            assert reading.run_until(lambda: len(reading.messages) == base_r + k, 20.0)
+        clients = settled_clients(live)
+        lost = clients[key_s]["dropped"]
+        assert clients[key_r]["dropped"] == 0 and lost > 0
+        assert f"{key_s} lost {lost} of" in live.summary()
+        assert f"{key_r} lost 0 of" in live.summary()
+        # the stalled viewer reads again: what it gets plus what was dropped for it is all
+        assert stalled.run_until(lambda: len(stalled.messages) == base_s + n - lost, 30.0)
+        stalled.run_until(lambda: False, 0.5)            # and nothing more comes
+        assert len(stalled.messages) == base_s + n - lost
+        assert settled_clients(live)[key_s]["dropped"] == lost
+        times = [m[1] for m in stalled.messages]
+        assert times == sorted(times) and len(set(times)) == len(times)
+        assert live.stats()["dropped"] == 0
+    finally:
+        reading.close()
+        stalled.close()
+        live.close()
+    clients = live.stats()["clients"]                    # the final counts stay readable
+    assert clients[key_s]["dropped"] == lost
+    assert not any(c["connected"] for c in clients.values())
+
+
+def test_the_summary_names_each_viewer_or_says_none_connected(tmp_path):
+    live = LiveView(port=0)
+    try:
+        assert live.summary().endswith("0 dropped before the server (queue full or unpublishable); "
+                                       "no viewer connected")
+        client = FoxgloveWsClient(live.port)
+        try:
+            assert client.run_until(lambda: client.subs)
+            clients = settled_clients(live)
+            assert list(clients) == [viewer_key(client)] and clients[viewer_key(client)]["connected"]
+            assert f"1 viewer: {viewer_key(client)} lost 0 of " in live.summary()
+        finally:
+            client.close()
     finally:
         live.close()
-    assert "0 dropped before the server" in line
-    assert "client slower than the stream loses the oldest of its 16 queued messages" in line
-    assert "not counted" in line
+    rec = LiveView(serve=False, record=tmp_path / "r.mcap")   # no server: no viewer clause
+    rec.close()
+    assert "clients" not in rec.stats() and rec.summary().endswith("(queue full or unpublishable)")
+
+
+def test_the_relay_is_a_process_of_its_own_and_ends_with_its_parent(tmp_path):
+    # The relay takes nothing of the interpreter that runs the control loop: it is a
+    # child process. It ends with close(), and also when its parent is killed (-9) and
+    # can close nothing: the end of its standard input is the signal.
+    import os
+    import subprocess
+    import sys
+
+    live = LiveView(port=0)
+    pid = live._relay.pid
+    assert pid != os.getpid() and os.path.exists(f"/proc/{pid}")
+    live.close()
+    assert live._relay is None and _is_zombie_or_gone(pid)
+
+    script = tmp_path / "parent.py"
+    script.write_text("import os, signal, sys\n"
+                      "from ptinav.viz.live import LiveView\n"
+                      "live = LiveView(port=0)\n"
+                      "print(live._relay.pid, flush=True)\n"
+                      "os.kill(os.getpid(), signal.SIGKILL)\n")
+    env = dict(os.environ, SKBUILD_EDITABLE_VERBOSE="0")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == -9, proc.stderr[-2000:]
+    orphan = int(proc.stdout.split()[0])
+    end = time.monotonic() + 10.0
+    while time.monotonic() < end and not _is_zombie_or_gone(orphan):
+        time.sleep(0.05)
+    assert _is_zombie_or_gone(orphan)
+
+
+def _is_zombie_or_gone(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            return any(line.startswith("State:") and "Z" in line.split()[1] for line in f)
+    except FileNotFoundError:
+        return True
+
+
+def test_a_busy_address_is_a_one_line_error_naming_it():
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        with pytest.raises(OSError, match=f"cannot listen on 127.0.0.1:{port}") as info:
+            LiveView(port=port)
+    assert "\n" not in str(info.value)
 
 
 def test_mcap_recording_holds_every_topic_with_its_schema(tmp_path):
@@ -310,10 +438,16 @@ def test_the_simulator_bridge_streams_every_cycle(tmp_path):
     assert n_points == rec.registered > 0
 
 
-def test_ptinav_run_records_the_live_view_of_the_emulated_robot(tmp_path):
-    """`ptinav run --record` against the emulated devices (as in test_robot_e2e): the
-    robot still reaches its goal, and the recording holds one pose, histogram and map
-    per cycle, the sent commands, and points on the ground of the navigation frame."""
+FLAT_RUN = {"name": "flat", "world": {"size": [8.0, 5.0], "resolution": 0.02, "roughness": 0.003, "seed": 3},
+            "start": {"xy": [1.0, 2.5], "yaw": 0.0}, "goal": {"xy": [3.3, 2.5], "tolerance": 0.3},
+            "limits": {"time": 40.0}}
+
+
+def run_emulated_with_live_view(tmp_path, extra_args=(), on_start=None):
+    """`ptinav run --record` (and ``extra_args``) against the emulated devices, as in
+    test_robot_e2e; ``on_start(stderr_lines)`` is called once its stderr names the live
+    view's address (for viewers to connect). Returns (exit status, stderr, run_metrics,
+    the recording's per-topic counts, /scan z values, /cmd messages)."""
     import os
     import subprocess
     import sys
@@ -322,23 +456,37 @@ def test_ptinav_run_records_the_live_view_of_the_emulated_robot(tmp_path):
     from ptinav.emulators.world import EmulatedRobot
     from ptinav.sim import scenario_from_dict
 
-    flat = {"name": "flat", "world": {"size": [8.0, 5.0], "resolution": 0.02, "roughness": 0.003, "seed": 3},
-            "start": {"xy": [1.0, 2.5], "yaw": 0.0}, "goal": {"xy": [3.3, 2.5], "tolerance": 0.3},
-            "limits": {"time": 40.0}}
     env = dict(os.environ, SKBUILD_EDITABLE_VERBOSE="0", PYTHONUNBUFFERED="1")
     subprocess.run([sys.executable, "-c", "import ptinav.core"], env=env, timeout=900, capture_output=True,
                    check=True)
     rec = tmp_path / "live.mcap"
-    with EmulatedRobot(scenario_from_dict(flat), tmp_path / "ports", tcp_port=None) as world:
+    with EmulatedRobot(scenario_from_dict(FLAT_RUN), tmp_path / "ports", tcp_port=None) as world:
         cfg = world.robot_config().replace(loop={"time_limit_s": 40.0, "status_rate_hz": 1.0})
         cfg.save(tmp_path / "robot.toml")
         gx, gy = world.goal_nav
-        proc = subprocess.run([sys.executable, "-m", "ptinav.cli", "run", "--config", str(tmp_path / "robot.toml"),
-                               "--goal", repr(gx), repr(gy), "--out", str(tmp_path / "out"), "--record", str(rec)],
-                              capture_output=True, text=True, timeout=60, env=env)
+        proc = subprocess.Popen([sys.executable, "-m", "ptinav.cli", "run", "--config", str(tmp_path / "robot.toml"),
+                                 "--goal", repr(gx), repr(gy), "--out", str(tmp_path / "out"), "--record", str(rec),
+                                 *extra_args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+        lines = []
+        reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
+        try:
+            if on_start is not None:
+                end = time.monotonic() + 30.0
+                while time.monotonic() < end and proc.poll() is None:
+                    line = proc.stderr.readline()
+                    lines.append(line)
+                    if "live view on ws://" in line:
+                        break
+                on_start(lines)
+            reader.start()
+            proc.wait(60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait()
+            reader.join(5.0)
         world.raise_if_failed()
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "0 dropped" in proc.stderr
+    stderr = "".join(lines)
     m = json.loads((tmp_path / "out" / "run_metrics.json").read_text())
     counts, zs, cmds = {}, [], []
     with open(rec, "rb") as f:
@@ -350,10 +498,62 @@ def test_ptinav_run_records_the_live_view_of_the_emulated_robot(tmp_path):
                 zs.append(np.frombuffer(data, np.float32).reshape(-1, 4)[:, 2])
             elif channel.topic == "/cmd":
                 cmds.append(json.loads(message.data))
+    return proc.returncode, stderr, m, counts, np.concatenate(zs) if zs else np.zeros(0), cmds
+
+
+def check_the_drive(code, stderr, m, counts, z, cmds) -> None:
+    assert code == 0, stderr[-3000:]
     assert counts["/pose"] == counts["/pti"] == counts["/map"] == counts["/scan"] == m["cycles"] > 10
     assert counts["/cmd"] >= m["cycles"]
     assert cmds[-1]["v"] == 0.0 and cmds[-1]["omega"] == 0.0          # it stopped at the goal
     assert max(c["v"] for c in cmds) > 0.1
     # Flat ground lies one wheel radius (0.0975 m) below the axle, the origin of frame n.
-    z = np.concatenate(zs)
     assert z.size > 1000 and np.median(z) == pytest.approx(-0.0975, abs=0.02)
+
+
+def test_ptinav_run_records_the_live_view_of_the_emulated_robot(tmp_path):
+    """`ptinav run --record` against the emulated devices (as in test_robot_e2e): the
+    robot still reaches its goal, and the recording holds one pose, histogram and map
+    per cycle, the sent commands, and points on the ground of the navigation frame."""
+    code, stderr, m, counts, z, cmds = run_emulated_with_live_view(tmp_path)
+    check_the_drive(code, stderr, m, counts, z, cmds)
+    assert "0 dropped" in stderr
+
+
+def test_ptinav_run_with_a_stalled_viewer_drives_as_without_and_names_its_losses(tmp_path):
+    """The same drive with the live server on and a viewer that subscribes to every topic
+    and then never reads (its receive buffer small): the drive and the recording are as
+    good as without a viewer, and the summary names the viewer and what it lost."""
+    import re
+    import socket
+
+    viewers = []
+
+    def connect_stalled_viewer(lines):
+        port = int(re.search(r"live view on ws://127\.0\.0\.1:(\d+)", "".join(lines)).group(1))
+        sock = socket.socket()
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        sock.connect(("127.0.0.1", port))
+        client = FoxgloveWsClient.__new__(FoxgloveWsClient)
+        client._stack = contextlib.ExitStack()
+        client.ws = client._stack.enter_context(ws_sync.connect(
+            f"ws://127.0.0.1:{port}", sock=sock, subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
+            open_timeout=5, max_size=None))
+        client.topics, client.channels, client.subs, client.messages = None, {}, {}, []
+        client.server_info, client.bytes_received = None, 0
+        assert client.run_until(lambda: len(client.subs) == 6, 10.0)   # then it reads no more
+        viewers.append((client, viewer_key(client)))
+
+    try:
+        code, stderr, m, counts, z, cmds = run_emulated_with_live_view(
+            tmp_path, ["--live-address", "127.0.0.1:0"], on_start=connect_stalled_viewer)
+    finally:
+        for v, _ in viewers:
+            v.close()
+    check_the_drive(code, stderr, m, counts, z, cmds)
+    assert len(viewers) == 1
+    lost = re.search(re.escape(viewers[0][1]) + r" lost (\d+) of (\d+) frames", stderr)
+    assert lost is not None and "1 viewer: " in stderr, stderr[-3000:]
+    # it was sent at least a frame a cycle, and lost some: its socket buffers and its
+    # queue of 64 frames hold about 0.6 MB, less than the drive streams
+    assert int(lost.group(2)) >= m["cycles"] and int(lost.group(1)) > 0

@@ -7,9 +7,11 @@ set parameters or call services, so nothing a viewer sends can reach the robot. 
 listens on 127.0.0.1 unless an address is named. Publishing never waits: every
 ``publish_*`` call copies its data into a bounded queue and returns; a background thread
 drains the queue into the SDK. When the queue is full the item is dropped and counted
-(:attr:`LiveView.dropped`). A client slower than the stream loses the oldest messages of
-its own per-client backlog inside the SDK (``backlog`` messages), which never blocks
-the publisher either.
+(:attr:`LiveView.dropped`). Viewers connect through a relay in a process of its own
+(:class:`ptinav.viz.ws_relay.RelayProcess`) that gives each viewer its own queue of
+``backlog`` frames: a viewer slower than the stream loses the oldest data frames of its
+queue, counted for it alone (``stats()["clients"]``), and never blocks the publisher;
+the relay takes nothing of this process's interpreter.
 
 Topics (``fixed_frame`` is ``world`` in the simulator, ``nav`` on the robot):
 
@@ -109,6 +111,21 @@ def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> Tuple[float,
 
 _STOP = object()
 
+#: Backlog of the SDK's server toward the relay [messages] (the SDK's default): the relay
+#: reads at once, so it fills only if the relay's process gets no processor for seconds.
+UPSTREAM_BACKLOG = 1024
+
+
+def describe_viewers(clients: dict) -> str:
+    """What each viewer lost, for the summary: ``2 viewers: 127.0.0.1:40312 lost 57 of
+    477 frames, 127.0.0.1:40318 lost 0 of 477 frames`` (``earlier``: viewers no longer
+    listed, summed)."""
+    if not clients:
+        return "no viewer connected"
+    n = sum(1 for a in clients if a != "earlier")
+    parts = [f"{a} lost {c['dropped']} of {c['forwarded'] + c['dropped']} frames" for a, c in clients.items()]
+    return f"{n} viewer{'s' if n != 1 else ''}: " + ", ".join(parts)
+
 
 class LiveView:
     """Publisher of the live view (see the module docstring for topics and guarantees).
@@ -126,7 +143,7 @@ class LiveView:
     queue_size : int
         Capacity of the publishing queue [items]; beyond it items are dropped and counted.
     backlog : int
-        Per-client backlog of the SDK's server [messages]; a slow client loses the oldest.
+        Per-viewer queue [frames]; a slow viewer loses its oldest data frames, counted.
 
     Examples
     --------
@@ -164,22 +181,31 @@ class LiveView:
             "pti": fg.Channel("/pti", schema=PTI_SCHEMA, context=self._ctx),
             "cmd": fg.Channel("/cmd", schema=COMMAND_SCHEMA, context=self._ctx),
         }
+        if int(backlog) != backlog or backlog < 1:
+            raise ValueError("backlog: must be an integer >= 1")
         self._mcap = None
         self._server = None
+        self._relay = None
+        self._clients_at_close: Optional[dict] = None
         try:
             if record is not None:
                 self._mcap = fg.open_mcap(str(Path(record)), allow_overwrite=True, context=self._ctx)
             if serve:
+                require("websockets", "the live view's per-viewer queues")
+                from ptinav.viz.ws_relay import RelayProcess
+
                 # Read-only: no capability lets a client publish, set parameters or call
-                # services, and no service or listener is registered.
-                self._server = fg.start_server(name=name, host=host, port=int(port), capabilities=[],
-                                               context=self._ctx, message_backlog_size=int(backlog))
+                # services, and no service or listener is registered. On loopback, behind
+                # the relay, which reads each of its connections as soon as the SDK sends.
+                self._server = fg.start_server(name=name, host="127.0.0.1", port=0, capabilities=[],
+                                               context=self._ctx, message_backlog_size=UPSTREAM_BACKLOG)
+                self._relay = RelayProcess(host, int(port), self._server.port, int(backlog))
         except Exception:
             self._close_sinks()
             raise
         self.host = host
         self.backlog = int(backlog)
-        self.port = self._server.port if self._server is not None else None
+        self.port = self._relay.port if self._relay is not None else None
         self.record_path = Path(record) if record is not None else None
         self._queue: "queue.Queue" = queue.Queue(maxsize=int(queue_size))
         self._lock = threading.Lock()
@@ -279,9 +305,17 @@ class LiveView:
 
     # -- life cycle -----------------------------------------------------------------------
     def stats(self) -> dict:
-        """Counters: ``accepted``, ``published``, ``dropped`` (queue full)."""
+        """Counters: ``accepted``, ``published``, ``dropped`` (queue full or unpublishable),
+        and when serving, per viewer (``clients``: ``host:port`` of its connection →
+        frames ``forwarded`` to it, data frames ``dropped`` for it, ``connected``), as the
+        relay last reported them (at most 0.2 s old; final after :meth:`close`)."""
         with self._lock:
-            return {"accepted": self.accepted, "published": self.published, "dropped": self.dropped}
+            out = {"accepted": self.accepted, "published": self.published, "dropped": self.dropped}
+        if self._relay is not None:
+            out["clients"] = self._relay.clients()
+        elif self._clients_at_close is not None:
+            out["clients"] = {a: dict(c) for a, c in self._clients_at_close.items()}
+        return out
 
     def summary(self) -> str:
         """One line for the end of a run."""
@@ -293,10 +327,8 @@ class LiveView:
             where.append(str(self.record_path))
         line = (f"live view ({', '.join(where)}): {s['published']} items published, "
                 f"{s['dropped']} dropped before the server (queue full or unpublishable)")
-        if self.port is not None:
-            # the SDK drops a slow client's oldest messages without reporting how many
-            line += (f"; a client slower than the stream loses the oldest of its "
-                     f"{self.backlog} queued messages, which are not counted here")
+        if "clients" in s:
+            line += "; " + describe_viewers(s["clients"])
         return line
 
     def close(self, timeout_s: float = 5.0) -> None:
@@ -323,6 +355,10 @@ class LiveView:
 
     # -- internals ------------------------------------------------------------------------
     def _close_sinks(self) -> None:
+        if self._relay is not None:
+            self._relay.close()
+            self._clients_at_close = self._relay.clients()
+            self._relay = None
         if self._server is not None:
             self._server.stop()
             self._server = None
