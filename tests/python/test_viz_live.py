@@ -452,7 +452,7 @@ def run_emulated_with_live_view(tmp_path, extra_args=(), on_start=None):
     import subprocess
     import sys
 
-    mcap_reader = pytest.importorskip("mcap.reader", reason="reading MCAP needs 'mcap' (extra 'test')")
+    pytest.importorskip("mcap.reader", reason="reading MCAP needs 'mcap' (extra 'test')")
     from ptinav.emulators.world import EmulatedRobot
     from ptinav.sim import scenario_from_dict
 
@@ -464,20 +464,23 @@ def run_emulated_with_live_view(tmp_path, extra_args=(), on_start=None):
         cfg = world.robot_config().replace(loop={"time_limit_s": 40.0, "status_rate_hz": 1.0})
         cfg.save(tmp_path / "robot.toml")
         gx, gy = world.goal_nav
-        proc = subprocess.Popen([sys.executable, "-m", "ptinav.cli", "run", "--config", str(tmp_path / "robot.toml"),
-                                 "--goal", repr(gx), repr(gy), "--out", str(tmp_path / "out"), "--record", str(rec),
-                                 *extra_args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+        args = [sys.executable, "-m", "ptinav.cli", "run", "--config", str(tmp_path / "robot.toml"),
+                "--goal", repr(gx), repr(gy), "--out", str(tmp_path / "out"), "--record", str(rec), *extra_args]
+        if on_start is None:  # as the test always ran it
+            done = subprocess.run(args, capture_output=True, text=True, timeout=60, env=env)
+            world.raise_if_failed()
+            return _drive_record(done.returncode, done.stderr, tmp_path, rec)
+        proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
         lines = []
         reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
         try:
-            if on_start is not None:
-                end = time.monotonic() + 30.0
-                while time.monotonic() < end and proc.poll() is None:
-                    line = proc.stderr.readline()
-                    lines.append(line)
-                    if "live view on ws://" in line:
-                        break
-                on_start(lines)
+            end = time.monotonic() + 30.0
+            while time.monotonic() < end and proc.poll() is None:
+                line = proc.stderr.readline()
+                lines.append(line)
+                if "live view on ws://" in line:
+                    break
+            on_start(lines)
             reader.start()
             proc.wait(60)
         finally:
@@ -486,7 +489,11 @@ def run_emulated_with_live_view(tmp_path, extra_args=(), on_start=None):
             proc.wait()
             reader.join(5.0)
         world.raise_if_failed()
-    stderr = "".join(lines)
+    return _drive_record(proc.returncode, "".join(lines), tmp_path, rec)
+
+
+def _drive_record(code, stderr, tmp_path, rec):
+    mcap_reader = pytest.importorskip("mcap.reader", reason="reading MCAP needs 'mcap' (extra 'test')")
     m = json.loads((tmp_path / "out" / "run_metrics.json").read_text())
     counts, zs, cmds = {}, [], []
     with open(rec, "rb") as f:
@@ -498,7 +505,7 @@ def run_emulated_with_live_view(tmp_path, extra_args=(), on_start=None):
                 zs.append(np.frombuffer(data, np.float32).reshape(-1, 4)[:, 2])
             elif channel.topic == "/cmd":
                 cmds.append(json.loads(message.data))
-    return proc.returncode, stderr, m, counts, np.concatenate(zs) if zs else np.zeros(0), cmds
+    return code, stderr, m, counts, np.concatenate(zs) if zs else np.zeros(0), cmds
 
 
 def check_the_drive(code, stderr, m, counts, z, cmds) -> None:
@@ -538,7 +545,7 @@ def test_ptinav_run_with_a_stalled_viewer_drives_as_without_and_names_its_losses
         client._stack = contextlib.ExitStack()
         client.ws = client._stack.enter_context(ws_sync.connect(
             f"ws://127.0.0.1:{port}", sock=sock, subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
-            open_timeout=5, max_size=None))
+            open_timeout=5, close_timeout=1, max_size=None))   # a stalled viewer: no closing handshake
         client.topics, client.channels, client.subs, client.messages = None, {}, {}, []
         client.server_info, client.bytes_received = None, 0
         assert client.run_until(lambda: len(client.subs) == 6, 10.0)   # then it reads no more
