@@ -358,6 +358,25 @@ def test_a_busy_address_is_a_one_line_error_naming_it():
     assert "\n" not in str(info.value)
 
 
+def test_serving_without_websockets_names_the_pip_command(monkeypatch, tmp_path):
+    # The relay needs 'websockets' (extra 'viz'); recording alone does not.
+    import importlib
+
+    from ptinav.viz import MissingExtra
+
+    real = importlib.import_module
+
+    def no_websockets(name, *a, **k):
+        if name == "websockets" or name.startswith("websockets."):
+            raise ImportError("No module named 'websockets'")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(importlib, "import_module", no_websockets)
+    with pytest.raises(MissingExtra, match=r"'websockets'.*pip install 'ptinav\[viz\]'"):
+        LiveView(port=0)
+    LiveView(serve=False, record=tmp_path / "r.mcap").close()
+
+
 def test_mcap_recording_holds_every_topic_with_its_schema(tmp_path):
     mcap_reader = pytest.importorskip("mcap.reader", reason="reading MCAP needs 'mcap' (extra 'test')")
     path = tmp_path / "run.mcap"
