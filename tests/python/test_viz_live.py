@@ -316,9 +316,18 @@ def test_the_relay_is_a_process_of_its_own_and_ends_with_its_parent(tmp_path):
     import subprocess
     import sys
 
+    import signal
+
     live = LiveView(port=0)
     pid = live._relay.pid
     assert pid != os.getpid() and os.path.exists(f"/proc/{pid}")
+    os.kill(pid, signal.SIGINT)          # Ctrl-C reaches it too; the parent decides its end
+    client = FoxgloveWsClient(live.port)
+    try:
+        assert client.run_until(lambda: client.server_info is not None)
+    finally:
+        client.close()
+    assert not _is_zombie_or_gone(pid)
     live.close()
     assert live._relay is None and _is_zombie_or_gone(pid)
 

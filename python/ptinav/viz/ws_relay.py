@@ -235,7 +235,11 @@ async def _serve(host: str, port: int, relay: Relay) -> None:
 def main(argv: List[str]) -> int:
     """``ws_relay.py HOST PORT UPSTREAM_PORT BACKLOG`` (the child process)."""
     import logging
+    import signal
 
+    # Ctrl-C reaches the whole process group; the parent stops the run and then ends us by
+    # closing our stdin, after it has read the final counts.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.getLogger("websockets").addHandler(logging.NullHandler())
     logging.getLogger("websockets").propagate = False
     host, port, upstream_port, backlog = argv[0], int(argv[1]), int(argv[2]), int(argv[3])
