@@ -355,6 +355,29 @@ def _is_zombie_or_gone(pid: int) -> bool:
         return True
 
 
+def test_at_most_16_viewers_at_once_and_each_one_listed():
+    from websockets.exceptions import ConnectionClosed
+
+    from ptinav.viz.ws_relay import MAX_VIEWERS_CONNECTED
+
+    live = LiveView(port=0)
+    viewers = []
+    try:
+        for _ in range(MAX_VIEWERS_CONNECTED):
+            viewers.append(FoxgloveWsClient(live.port))
+            assert viewers[-1].run_until(lambda: viewers[-1].server_info is not None)
+        extra = FoxgloveWsClient(live.port)
+        with pytest.raises(ConnectionClosed) as info:
+            extra.ws.recv(timeout=5)
+        assert info.value.rcvd.code == 1013
+        extra.close()
+        assert set(settled_clients(live)) == {viewer_key(v) for v in viewers}
+    finally:
+        for v in viewers:
+            v.close()
+        live.close()
+
+
 def test_a_busy_address_is_a_one_line_error_naming_it():
     import socket
 

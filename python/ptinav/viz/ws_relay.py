@@ -53,6 +53,9 @@ MAX_VIEWERS_KEPT = 64
 #: would fill before its queue; 64 KiB still carries the stream (about 0.45 MB/s) over a
 #: link of 100 ms round trip.
 VIEWER_SNDBUF = 64 * 1024
+#: Viewers connected at once; one more is refused (close code 1013, "try again later"),
+#: so that connections in a loop cannot multiply the relay's queues and the SDK's.
+MAX_VIEWERS_CONNECTED = 16
 #: Shortest time between two reports of the counts to the parent [s].
 REPORT_PERIOD_S = 0.2
 #: How long the relay waits for a viewer to answer its closing handshake [s].
@@ -132,15 +135,20 @@ class Relay:
             queue.clear()
         self._changed = True
 
+    def _fold_into_earlier(self, address: str) -> None:
+        gone = self._viewers.pop(address)
+        self._earlier.forwarded += gone.forwarded
+        self._earlier.dropped += gone.dropped
+
     def _add_viewer(self, address: str) -> ViewerCounts:
+        if address in self._viewers:  # a port used again by a later viewer
+            self._fold_into_earlier(address)
         counts = ViewerCounts()
         self._viewers[address] = counts
         for old in [a for a, c in self._viewers.items() if not c.connected]:
             if len(self._viewers) <= MAX_VIEWERS_KEPT:
                 break
-            gone = self._viewers.pop(old)
-            self._earlier.forwarded += gone.forwarded
-            self._earlier.dropped += gone.dropped
+            self._fold_into_earlier(old)
         self._changed = True
         return counts
 
@@ -148,6 +156,9 @@ class Relay:
         from websockets.asyncio.client import connect
         from websockets.exceptions import ConnectionClosed
 
+        if sum(1 for c in self._viewers.values() if c.connected) >= MAX_VIEWERS_CONNECTED:
+            await viewer.close(1013, f"at most {MAX_VIEWERS_CONNECTED} viewers at once")
+            return
         peer = viewer.remote_address
         address = f"{peer[0]}:{peer[1]}" if peer else "?"
         sock = viewer.transport.get_extra_info("socket")
