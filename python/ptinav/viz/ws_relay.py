@@ -1,5 +1,5 @@
 """A queue per viewer of the live view, and a count of what each viewer loses, in a
-process of its own (docs/visualisation.md, "A queue per viewer").
+process of its own (docs/visualisation.md, "Guarantees").
 
 The Foxglove SDK drops the oldest messages of a viewer that falls behind its backlog but
 reports no count. So viewers connect to this relay instead of the SDK's server. For each
