@@ -49,7 +49,8 @@ from ptinav.sim.terrain import Terrain
 class BridgeResult:
     """How a bridged run went: ``steps`` (scans published), ``commands`` received,
     ``waits_timed_out`` (lockstep), ``collided``/``stalled``/``tipped``, the true
-    ``final_pose``, ``trajectory`` (t, x, y per step, world frame) and, in real time,
+    ``final_pose``, ``trajectory`` (t, x, y per step, world frame), ``command_log``
+    (simulated time of arrival, stamp [ns], v, ω per command) and, in real time,
     ``latencies_s``: per answered scan, from its publication to its command's arrival."""
 
     steps: int = 0
@@ -60,6 +61,7 @@ class BridgeResult:
     tipped: bool = False
     final_pose: object = None
     trajectory: List[tuple] = field(default_factory=list)
+    command_log: List[tuple] = field(default_factory=list)
     latencies_s: List[float] = field(default_factory=list)
 
 
@@ -177,6 +179,7 @@ class SimRobotBridge:
         hit = False
         for stamp, v, w, _ in self._cmds:
             self.v_cmd, self.omega_cmd = v, w
+            self._result.command_log.append((self.robot.t, stamp, v, w))
             if want_ns is not None and stamp == want_ns and (phase_known or v != 0.0 or w != 0.0):
                 hit = True
         self._result.commands += len(self._cmds)
@@ -184,10 +187,13 @@ class SimRobotBridge:
         return hit
 
     def run(self, *, time_s: Optional[float] = None, done: Optional[Callable[[], bool]] = None,
-            silent_scans: Optional[Callable[[float], bool]] = None) -> BridgeResult:
+            silent_scans: Optional[Callable[[float], bool]] = None,
+            hold_for_stop: Optional[Callable[[float], bool]] = None) -> BridgeResult:
         """Step until ``done()`` is true, the robot collides, stalls or tips, or ``time_s``
         of simulated time (default: the scenario's limit). ``silent_scans(t)`` true: the
-        laser publishes nothing at simulated time t (to test the watchdog)."""
+        laser publishes nothing in the step that starts at simulated time t (to test the
+        watchdog). ``hold_for_stop(t)`` true after a step that ended at t: simulated time
+        stands still until a zero command comes (or ``timeout_s``)."""
         self._result = res = BridgeResult()
         limit = self.scenario.limits.time_s if time_s is None else float(time_s)
         k = int(self.params.scans_per_cycle)
@@ -199,6 +205,8 @@ class SimRobotBridge:
         while self.robot.t < limit:
             t_now = self.robot.t
             with_scan = not (silent_scans is not None and silent_scans(t_now))
+            if not with_scan:  # the node's watchdog restarts its batch: learn the phase anew
+                phase = None
             ns, wall = self.step(with_scan)
             res.steps += 1
             res.trajectory.append((self.robot.t, self.robot.true_pose.x, self.robot.true_pose.y))
@@ -235,6 +243,11 @@ class SimRobotBridge:
                         break
                 if len(pending) > 1000:
                     pending.clear()
+            if hold_for_stop is not None and hold_for_stop(self.robot.t) and (self.v_cmd, self.omega_cmd) != (0.0, 0.0):
+                deadline = time.perf_counter() + self.timeout_s
+                while (self.v_cmd, self.omega_cmd) != (0.0, 0.0) and time.perf_counter() < deadline:
+                    self._executor.spin_once(timeout_sec=0.005)
+                    self._apply_commands(None, True)
             if with_scan:
                 i += 1
             if done is not None and done():

@@ -181,7 +181,7 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
                    params: Optional[NavigationParams] = None, loop: LoopParams = LoopParams(),
                    on_cycle: Optional[Callable[[CycleRecord], None]] = None,
                    keep_records: bool = True,
-                   on_scans: Optional[Callable[..., None]] = None) -> SimResult:
+                   on_scans: Optional[Callable[..., None]] = None, tap=None) -> SimResult:
     """Run a scenario in closed loop until the goal, a failure, or the time limit.
 
     Parameters
@@ -207,6 +207,13 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
         scans (arrays reused by the next cycle: copy what you keep), the
         :class:`NavigationCycle` (its pose history registers them) and the
         navigation frame's :class:`~ptinav.sim.robot.NavFrame`. It only observes.
+    tap : object, optional
+        Recorder of the sensor streams and commands (``ptinav sim --bag``,
+        :class:`ptinav.ros.bag.SimRecorder`): ``calibration(step)``, ``sensors(t0, step,
+        scan, t_mid, enc_t, enc_inc)``, ``start(t, pose, goal, gyro_bias, params)`` and
+        ``command(t, v, omega)``. ``calibration`` and ``sensors`` return the samples as
+        recorded, and the navigator gets those, so that a replay of the recording
+        (``ptinav replay``) gives the same commands bit for bit.
     """
     seed = scenario.world.seed if seed is None else int(seed)
     seeds = np.random.SeedSequence(seed).spawn(2)
@@ -222,7 +229,8 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     # Gyro bias at standstill, before the task (LoopParams.gyro_calibration_s).
     gyro_bias = np.zeros(3)
     if loop.gyro_calibration_s > 0.0:
-        rates = [robot.step(0.0, 0.0, dt).gyro.rates for _ in range(math.ceil(loop.gyro_calibration_s / dt))]
+        steps = (robot.step(0.0, 0.0, dt) for _ in range(math.ceil(loop.gyro_calibration_s / dt)))
+        rates = [st.gyro.rates if tap is None else tap.calibration(st) for st in steps]
         rates = np.concatenate(rates)
         if rates.shape[0]:
             gyro_bias = rates.mean(axis=0)
@@ -235,6 +243,8 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     # In a level frame the navigator starts with the measured roll and pitch; in the body
     # frame of the start (SPEC §1) its start pose is the identity.
     cycle.reset(frame.to_nav(start), robot.t, (goal_n.x, goal_n.y))
+    if tap is not None:
+        tap.start(robot.t, frame.to_nav(start), (goal_n.x, goal_n.y), gyro_bias, nav_params)
     ticks_per_m = robot.params.ticks_per_m
     k_scans = nav_params.scans_per_cycle
     beams = nav_params.scan.beams
@@ -262,16 +272,23 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
         step = robot.step(v_cmd, omega_cmd, dt)
         scan = lidar.scan(pose0, t0, pose_end=step.pose)
         # The scan is stamped at its middle beam, where its pose is interpolated.
-        times[k] = t0 + 0.5 * (beams - 1) * scan.beam_interval_s
-        ranges[k], refl[k], valid[k] = scan.ranges, scan.reflectivity, scan.valid
-        k += 1
-        gyro_t.append(step.gyro.t)
-        gyro_w.append(step.gyro.rates - gyro_bias)
+        t_mid = t0 + 0.5 * (beams - 1) * scan.beam_interval_s
+        g_t, g_w = step.gyro.t, step.gyro.rates
+        e_t, inc = step.encoders.t, np.zeros((0, 2))
         if step.encoders.t.size:
             ticks = np.column_stack([step.encoders.left, step.encoders.right]).astype(float)
             inc = np.diff(np.vstack([last_ticks, ticks]), axis=0) / ticks_per_m
             last_ticks = ticks[-1]
-            enc_t.append(step.encoders.t)
+        s_r, s_refl, s_valid = scan.ranges, scan.reflectivity, scan.valid
+        if tap is not None:  # the navigator gets what was recorded
+            t_mid, s_r, s_refl, s_valid, g_t, g_w, e_t, inc = tap.sensors(t0, step, scan, t_mid, e_t, inc)
+        times[k] = t_mid
+        ranges[k], refl[k], valid[k] = s_r, s_refl, s_valid
+        k += 1
+        gyro_t.append(g_t)
+        gyro_w.append(g_w - gyro_bias)
+        if e_t.size:
+            enc_t.append(e_t)
             enc_lr.append(inc)
 
         p = step.pose
@@ -295,6 +312,8 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
         if on_scans is not None:  # recording hook (ptinav.viz): observes, changes nothing
             on_scans(times, ranges, refl, valid, cycle, frame)
         v_cmd, omega_cmd = command.v_mps, command.omega_radps
+        if tap is not None:
+            tap.command(robot.t, v_cmd, omega_cmd)
 
         if keep_records or on_cycle is not None:
             rec = CycleRecord(

@@ -1,0 +1,199 @@
+"""`ptinav ros` in closed loop with the simulated robot, all through rclpy (docs/ros.md).
+
+The simulator (ptinav.ros.simbridge) publishes LaserScan, Imu, Odometry and /clock and
+follows cmd_vel; the node runs the navigator of `ptinav run` on them. Both run in this
+process, on a domain of their own with discovery on this host only (conftest.py). The
+simulation runs in lockstep on simulated time: it waits for each cycle's command, so
+nothing here depends on how fast the machine is; the waits are bounded (20 s each).
+"""
+
+import math
+import os
+import threading
+
+import numpy as np
+import pytest
+
+if os.environ.get("PTINAV_TEST_ROS") != "1":
+    pytest.importorskip("rclpy")
+
+from ptinav.ros import codec  # noqa: E402
+from ptinav.sim import load_scenario, scenario_from_dict  # noqa: E402
+
+K_PERIOD_S = 7.0 / 75.0
+
+FLAT = {"name": "flat", "description": "flat ground, goal 8 m ahead",
+        "world": {"size": [12.0, 5.0], "resolution": 0.02, "roughness": 0.003, "seed": 3},
+        "start": {"xy": [1.0, 2.5], "yaw": 0.0}, "goal": {"xy": [9.0, 2.5], "tolerance": 0.3},
+        "limits": {"time": 60.0}}
+
+
+def _node_params(**loop):
+    from ptinav.ros.params import node_params_from_dict
+
+    return node_params_from_dict({
+        "use_sim_time": True,
+        "ros": {"cmd_vel_stamped": True, "sensor_qos": "reliable", "map_period_s": 0.5},
+        "steering": {"goal_tolerance_m": 0.21},  # as ptinav sim: 0.7 × the scenario's 0.3 m
+        "loop": {"status_rate_hz": 0.0, **loop}})  # the gyro calibrates for 5 s, as in ptinav sim
+
+
+class _Listener:
+    """Keeps the newest message of a topic (raw, transient local)."""
+
+    def __init__(self, ctx, topic, msgtype):
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+        from ptinav.ros.node import message_class
+
+        self.node = Node("ptinav_test_listener", context=ctx)
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.msgtype, self.latest, self.count = msgtype, None, 0
+        self.node.create_subscription(message_class(msgtype), topic, self._on, qos, raw=True)
+        self.ex = SingleThreadedExecutor(context=ctx)
+        self.ex.add_node(self.node)
+
+    def _on(self, data):
+        self.latest = codec.deserialize(data, self.msgtype)
+        self.count += 1
+
+    def spin(self, until, timeout_s=20.0):
+        import time
+
+        end = time.monotonic() + timeout_s
+        while not until() and time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.05)
+
+    def close(self):
+        self.ex.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+
+
+def _start(ctx, scn, params):
+    from ptinav.ros.node import PtinavNode
+    from ptinav.ros.simbridge import SimRobotBridge, goal_in_odom
+
+    node = PtinavNode(params, context=ctx, log=lambda line: None)
+    bridge = SimRobotBridge(scn, context=ctx, params=node.nav_params)
+    assert bridge.wait_for_peers(), "the node's topics were not discovered"
+    node.set_goal(*goal_in_odom(scn))
+    th = threading.Thread(target=node.run, kwargs={"max_tasks": 1}, daemon=True)
+    th.start()
+    return node, bridge, th
+
+
+def _stop(node, bridge, th):
+    node.request_stop()
+    th.join(10.0)
+    node.close()
+    bridge.close()
+
+
+def _cell_value(grid, xo, yo):
+    """Value of the OccupancyGrid cell holding odom point (xo, yo) (None outside)."""
+    info = grid.info
+    yaw = codec.yaw_of(info.origin.orientation)
+    dx, dy = xo - info.origin.position.x, yo - info.origin.position.y
+    u = math.cos(yaw) * dx + math.sin(yaw) * dy
+    v = -math.sin(yaw) * dx + math.cos(yaw) * dy
+    c, r = int(math.floor(u / info.resolution)), int(math.floor(v / info.resolution))
+    values = codec.decode_occupancy(grid)
+    if 0 <= r < values.shape[0] and 0 <= c < values.shape[1]:
+        return int(values[r, c])
+    return None
+
+
+def test_node_drives_the_simulated_robot_to_the_fig7_goal_and_maps_curbs_not_ramps(ros_context):
+    scn = load_scenario("fig7")
+    node, bridge, th = _start(ros_context, scn, _node_params())
+    grid = _Listener(ros_context, "traversability", codec.OCCUPANCY_GRID)
+    try:
+        res = bridge.run(done=lambda: bool(node.results))
+        th.join(10.0)
+        grid.spin(lambda: grid.latest is not None)
+    finally:
+        _stop(node, bridge, th)
+    assert node.results and node.results[0].reason == "reached", node.results
+    assert not (res.collided or res.stalled or res.tipped)
+    p = res.final_pose
+    assert math.hypot(p.x - scn.goal.xy[0], p.y - scn.goal.xy[1]) <= scn.goal.tolerance
+    assert res.waits_timed_out == 0
+    assert res.commands > 300  # one per cycle, through cmd_vel
+    # it took the ramps: on the way the robot left the straight line by more than 1.5 m
+    assert max(abs(x - 8.0) for _, x, _ in res.trajectory) > 1.5
+
+    g = grid.latest
+    assert g is not None and g.header.frame_id == "odom"
+    sx, sy = scn.start.xy
+
+    def at(wx, wy):  # world → odom (the start pose: facing +y)
+        return _cell_value(g, wy - sy, -(wx - sx))
+
+    def worst_near(wx, wy, r=0.12):
+        vals = [at(wx + dx, wy + dy) for dx in (-r, 0, r) for dy in (-r, 0, r)]
+        vals = [v for v in vals if v is not None and v >= 0]
+        return max(vals) if vals else None
+
+    # curb 1 (y = 6) between the start line and ramp 1, curb 2 (y = 12) near ramp 2
+    curbs = [worst_near(x, 6.0) for x in np.arange(7.6, 9.0, 0.16)]
+    curbs += [worst_near(x, 12.0) for x in np.arange(7.7, 8.5, 0.16)]
+    seen = [v for v in curbs if v is not None]
+    assert len(seen) >= 8, curbs
+    assert sum(v == 100 for v in seen) >= 0.9 * len(seen), curbs
+    # the ramps' running surfaces (1:12, centred x = 10.2 and x = 6.5, 2 m wide): never lethal
+    for cx, y0 in ((10.2, 4.6), (6.5, 10.6)):
+        ramp = [at(cx + dx, y) for dx in (-0.3, 0.0, 0.3) for y in np.arange(y0 + 0.2, y0 + 1.3, 0.16)]
+        known = [v for v in ramp if v is not None and v >= 0]
+        assert len(known) >= 0.8 * len(ramp), ramp
+        assert all(v < 100 for v in known), ramp
+
+
+def test_no_scan_for_200_ms_zeroes_cmd_vel_within_one_cycle(ros_context):
+    scn = scenario_from_dict(FLAT)
+    node, bridge, th = _start(ros_context, scn, _node_params())
+    t_silent = 8.0  # calibration 5 s, then 3 s of driving
+    last_scan_end = {"t": None}
+
+    def silent(t):
+        gone = t_silent <= t < t_silent + 0.5
+        if not gone and t < t_silent:
+            last_scan_end["t"] = t + bridge.lidar.params.scan_period_s  # when its step ends
+        return gone
+
+    timeout = 0.2
+    try:
+        res = bridge.run(time_s=t_silent + 3.0, silent_scans=silent,
+                         hold_for_stop=lambda t: last_scan_end["t"] is not None
+                         and t > last_scan_end["t"] + timeout)
+    finally:
+        _stop(node, bridge, th)
+    t_last = last_scan_end["t"]
+    log = res.command_log
+    before = [c for c in log if c[0] <= t_silent]
+    assert before and any(v > 0.05 for _, _, v, _ in before), "the robot was not driving before"
+    # the first zero command after the last scan, and when (simulated time) it came
+    zeros = [c for c in log if c[0] >= t_last and c[2] == 0.0 and c[3] == 0.0]
+    assert zeros, "no zero command after the scans stopped"
+    assert zeros[0][0] <= t_last + timeout + K_PERIOD_S, (zeros[0], t_last)
+    # nothing but zeros until the scans are back, then it drives on
+    during = [c for c in log if zeros[0][0] <= c[0] < t_silent + 0.5]
+    assert all(v == 0.0 and w == 0.0 for _, _, v, w in during)
+    assert any(v > 0.0 for t, _, v, _ in log if t > t_silent + 1.0), "no drive after the scans came back"
+    assert node.results and node.results[0].faults["scan_watchdog"] == 1
+
+
+def test_node_publishes_zero_when_stopped_mid_run(ros_context):
+    scn = scenario_from_dict(FLAT)
+    node, bridge, th = _start(ros_context, scn, _node_params())
+    try:
+        res = bridge.run(time_s=8.0)
+        assert any(v > 0.05 for _, _, v, _ in res.command_log)
+        node.request_stop()
+        th.join(10.0)
+        bridge.spin(1.0)
+    finally:
+        _stop(node, bridge, th)
+    assert (bridge.v_cmd, bridge.omega_cmd) == (0.0, 0.0)
+    assert node.results[0].reason == "stopped"
