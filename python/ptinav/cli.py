@@ -1,4 +1,5 @@
-"""The ``ptinav`` command line: ``sim``, ``run``, ``emulate``, ``view`` and ``bench``.
+"""The ``ptinav`` command line: ``sim``, ``run``, ``emulate``, ``view``, ``bench``, ``ros``
+and ``replay``.
 
 User mistakes (a bad file, a missing port, an impossible parameter) end in a one-line
 message and exit status 2, never in a traceback.
@@ -91,6 +92,10 @@ def sim(
         False, "--realtime", rich_help_panel="Live view (docs/visualisation.md)",
         help="Pace the simulation to the wall clock (to watch it live); it never runs ahead."),
     config: Optional[Path] = _NAV_CONFIG_OPTION,
+    bag: Optional[Path] = typer.Option(
+        None, "--bag", metavar="DIR", rich_help_panel="ROS 2 (docs/ros.md)",
+        help="Record the sensor streams and the commands as a rosbag2 (MCAP) in DIR (must not exist); "
+             "ptinav replay DIR gives the same commands."),
 ) -> None:
     """Run a scenario in the urban-terrain simulator (paper Figs. 7 and 8)."""
     from tqdm import tqdm
@@ -107,6 +112,7 @@ def sim(
         raise UserError(str(exc)) from None
     params = _navigation_params(config)
     out_dir = out if out is not None else Path("runs") / scn.name
+    tap = _open_bag(bag, scn, params) if bag is not None else None
     # Registered points for points.npz and the live view (ptinav.viz; docs/run-format.md).
     from ptinav.viz import ScanPointRecorder, save_view_data
 
@@ -133,8 +139,10 @@ def sim(
         with tqdm(total=scn.limits.time_s, unit="s sim", desc=scn.name, leave=False,
                   bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} s simulated [{elapsed}]") as bar:
             result = run_simulation(scn, ti_mode=ti, seed=seed, params=params, on_cycle=on_cycle,
-                                    on_scans=on_scans)
+                                    on_scans=on_scans, tap=tap)
     finally:
+        if tap is not None:
+            tap.close()
         if view is not None:
             view.close()
             typer.echo(f"ptinav sim: {view.summary()}")
@@ -143,9 +151,26 @@ def sim(
     if not no_plots:
         _write_plots(result, out_dir, animation=not no_animation)
     typer.echo(f"wrote {out_dir}/")
+    if tap is not None:
+        typer.echo(f"wrote {bag}/ ({', '.join(f'{n} {k}' for k, n in tap.counts.items())} messages)")
     typer.echo(result.verdict)
     if not result.reached_goal:
         raise typer.Exit(1)
+
+
+def _open_bag(bag: Path, scn, params):
+    """The recorder of ``ptinav sim --bag`` (the ``ros`` extra's rosbags)."""
+    try:
+        from ptinav.ros.bag import BagError, SimRecorder
+    except ImportError as exc:
+        raise UserError(f"--bag needs the ros extra (pip install 'ptinav[ros]'): {exc}") from None
+    from ptinav.core import NavigationParams
+
+    layout = (params or NavigationParams()).scan
+    try:
+        return SimRecorder(bag, layout, track_m=scn.robot_params().kinematic_track_m)
+    except BagError as exc:
+        raise UserError(f"--bag: {exc}") from None
 
 
 def _write_plots(result, out_dir: Path, animation: bool) -> None:
@@ -246,6 +271,114 @@ def run(
     if out is not None:
         typer.echo(f"ptinav run: wrote {out / 'run_metrics.json'} and {out / 'trajectory.csv'}", err=True)
     raise typer.Exit(result.exit_code)
+
+
+@app.command("ros", rich_help_panel="ROS 2 (docs/ros.md)")
+def ros_node(
+    params_file: Optional[Path] = typer.Option(
+        None, "--params-file", metavar="PARAMS.yaml",
+        help="A ros__parameters YAML file: the robot configuration's tables (same names and checks) and a ros table."),
+    name: str = typer.Option("ptinav", "--name", help="The node's name (and its entry in the parameter file)."),
+    print_params: bool = typer.Option(False, "--print-params", help="Print the parameters (defaults, or the file over them) and exit."),
+) -> None:
+    """Run the navigator as a ROS 2 node: LaserScan, Imu, Odometry and /goal_pose in;
+    cmd_vel, a traversability OccupancyGrid, the elevation map, the PTI histogram and
+    diagnostics out (docs/ros.md). Needs the ros extra: pip install 'ptinav[ros]'.
+
+    Exit status: 0 after Ctrl-C or SIGTERM (the robot stopped), 2 for a bad parameter file.
+    """
+    from ptinav.config import ConfigError
+    from ptinav.ros.params import load_node_params
+
+    try:
+        np_ = load_node_params(params_file, name)
+    except ConfigError as exc:
+        raise UserError(str(exc)) from None
+    except ImportError as exc:
+        raise UserError(f"ptinav ros needs the ros extra (pip install 'ptinav[ros]'): {exc}") from None
+    if print_params:
+        import dataclasses
+
+        typer.echo(f"use_sim_time: {str(np_.use_sim_time).lower()}")
+        for k, v in dataclasses.asdict(np_.ros).items():
+            typer.echo(f"ros.{k}: {v!r}")
+        typer.echo(np_.config.to_toml(header="the robot tables (docs/configuration.md)"), nl=False)
+        return
+    try:
+        import rclpy
+        from rclpy.signals import SignalHandlerOptions
+
+        from ptinav.ros.node import PtinavNode
+    except ImportError as exc:
+        raise UserError(f"ptinav ros needs the ros extra (pip install 'ptinav[ros]'): {exc}") from None
+    from ptinav.nav.status import StatusLine
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    try:
+        node = PtinavNode(np_, name=name, status=StatusLine(np_.config.loop_params().status_rate_hz),
+                          log=lambda line: typer.echo(f"ptinav ros: {line}", err=True))
+        typer.echo(f"ptinav ros: node {name} up; waiting for a goal on {np_.ros.goal_topic}", err=True)
+        node.run()
+    finally:
+        if node is not None:
+            node.close()
+        rclpy.try_shutdown()
+    typer.echo("ptinav ros: stopped (v = ω = 0 sent)", err=True)
+
+
+@app.command(rich_help_panel="ROS 2 (docs/ros.md)")
+def replay(
+    bag: Path = typer.Argument(..., help="A rosbag2 directory (MCAP or sqlite3)."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Directory for trajectory, map, PTI histograms and cloud (default: runs/replay-NAME)."),
+    config: Optional[Path] = typer.Option(
+        None, "--config", metavar="ROBOT.toml",
+        help="Navigator parameters (docs/configuration.md); default: the bag's own (ptinav sim --bag), else the defaults."),
+    goal: Optional[Tuple[float, float]] = typer.Option(
+        None, "--goal", metavar="X Y", help="Goal in the navigation frame [m]; default: the bag's."),
+    scan_topic: str = typer.Option("/scan", "--scan-topic", help="sensor_msgs/LaserScan topic."),
+    imu_topic: str = typer.Option("/imu", "--imu-topic", help="sensor_msgs/Imu topic."),
+    odom_topic: str = typer.Option("/odom", "--odom-topic", help="nav_msgs/Odometry topic."),
+    cmd_topic: str = typer.Option("/cmd_vel", "--cmd-topic", help="The recorded commands (compared with the replay's)."),
+    goal_topic: str = typer.Option("/goal_pose", "--goal-topic", help="geometry_msgs/PoseStamped goal topic."),
+) -> None:
+    """Re-run the navigator offline on a recorded run (docs/ros.md). A bag of
+    ptinav sim --bag is replayed with its own parameters, start and goal, and the
+    commands are compared with the recorded ones; exit status 1 if they differ."""
+    try:
+        from ptinav.ros.bag import BagError
+        from ptinav.ros.replay import replay as run_replay, write_outputs
+    except ImportError as exc:
+        raise UserError(f"ptinav replay needs the ros extra (pip install 'ptinav[ros]'): {exc}") from None
+    if goal is not None and not all(math.isfinite(v) for v in goal):
+        raise UserError("--goal: X and Y must be finite numbers [m]")
+    params = _navigation_params(config)
+    recorder = None
+    try:
+        from ptinav.viz import ScanPointRecorder
+
+        recorder = ScanPointRecorder()
+    except ImportError:
+        pass
+    try:
+        res = run_replay(bag, params=params, goal_xy=goal, on_scans=recorder,
+                         topics={"scan": scan_topic, "imu": imu_topic, "odom": odom_topic, "cmd_vel": cmd_topic,
+                                 "goal": goal_topic})
+    except BagError as exc:
+        raise UserError(str(exc)) from None
+    except ValueError as exc:  # a goal or a message the navigator refuses
+        raise UserError(f"{bag}: {' '.join(str(exc).split())}") from None
+    out_dir = out if out is not None else Path("runs") / f"replay-{Path(bag).name}"
+    write_outputs(res, out_dir, recorder)
+    typer.echo(f"wrote {out_dir}/")
+    typer.echo(f"replay: {res.reason} after {len(res.commands)} cycles "
+               f"({res.counts['scan']} scans, {res.counts['imu']} imu, {res.counts['odom']} odometry)")
+    if res.recorded:
+        same = res.reproduces_recording
+        typer.echo(f"replay: the {len(res.recorded)} recorded commands are "
+                   + ("reproduced bit for bit" if same else "NOT reproduced"))
+        if not same:
+            raise typer.Exit(1)
 
 
 @app.command(rich_help_panel="Robot")

@@ -56,6 +56,7 @@ class BridgeResult:
     steps: int = 0
     commands: int = 0
     waits_timed_out: int = 0
+    timed_out_at: List[float] = field(default_factory=list)
     collided: bool = False
     stalled: bool = False
     tipped: bool = False
@@ -223,6 +224,7 @@ class SimRobotBridge:
                         if time.perf_counter() > deadline:
                             if phase is not None:
                                 res.waits_timed_out += 1
+                                res.timed_out_at.append(self.robot.t)
                                 phase = None
                             break
                 else:
