@@ -42,9 +42,12 @@ echo "== C++ tests (GoogleTest via ctest)"
 "$venv/bin/cmake" --build build/tests -j "$jobs"
 "$venv/bin/ctest" --test-dir build/tests --output-on-failure -j "$jobs"
 
-echo "== Python package (pip install .[test,viz])"
-CMAKE_BUILD_PARALLEL_LEVEL=$jobs "$py" -m pip install -q ".[test,viz]"
+echo "== Python package (pip install .[test,viz,ros])"
+CMAKE_BUILD_PARALLEL_LEVEL=$jobs "$py" -m pip install -q ".[test,viz,ros]"
 
 echo "== Python tests (pytest)"
 # Exit status 5 (no test collected) counts as a failure: the suite must run.
-"$py" -m pytest -q tests/python
+# PTINAV_TEST_ROS=1: the ROS 2 tests fail, not skip, without the ros extra. Their nodes
+# find each other on this host only (tests/python/conftest.py sets the discovery range
+# and a domain per test).
+PTINAV_TEST_ROS=1 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_LOCALHOST_ONLY=1 "$py" -m pytest -q tests/python

@@ -78,7 +78,7 @@ def _start(ctx, scn, params):
     node = PtinavNode(params, context=ctx, log=lambda line: None)
     bridge = SimRobotBridge(scn, context=ctx, params=node.nav_params)
     assert bridge.wait_for_peers(), "the node's topics were not discovered"
-    node.set_goal(*goal_in_odom(scn))
+    assert bridge.publish_goal(*goal_in_odom(scn))  # on /goal_pose, as RViz sends it
     th = threading.Thread(target=node.run, kwargs={"max_tasks": 1}, daemon=True)
     th.start()
     return node, bridge, th
@@ -164,9 +164,11 @@ def test_no_scan_for_200_ms_zeroes_cmd_vel_within_one_cycle(ros_context):
 
     timeout = 0.2
     try:
+        # simulated time stands still, once the node could know the scan is late, until a
+        # zero command comes: how soon the node answers in real time cannot matter
         res = bridge.run(time_s=t_silent + 3.0, silent_scans=silent,
                          hold_for_stop=lambda t: last_scan_end["t"] is not None
-                         and t > last_scan_end["t"] + timeout)
+                         and last_scan_end["t"] + timeout < t < t_silent + 0.5)
     finally:
         _stop(node, bridge, th)
     t_last = last_scan_end["t"]
@@ -197,3 +199,62 @@ def test_node_publishes_zero_when_stopped_mid_run(ros_context):
         _stop(node, bridge, th)
     assert (bridge.v_cmd, bridge.omega_cmd) == (0.0, 0.0)
     assert node.results[0].reason == "stopped"
+
+
+def test_ptinav_ros_refuses_a_bad_parameter_file_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    bad = tmp_path / "p.yaml"
+    bad.write_text("ptinav:\n  ros__parameters:\n    limits: {max_speed_mps: 9}\n")
+    r = subprocess.run([sys.executable, "-m", "ptinav.cli", "ros", "--params-file", str(bad)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    last = r.stderr.strip().splitlines()[-1]  # (an editable install may print its rebuild first)
+    assert "Traceback" not in r.stderr
+    assert last.startswith("ptinav: error: ") and "limits.max_speed_mps" in last and str(bad) in last
+
+
+def test_ptinav_ros_process_sends_zero_when_terminated(ros_context, tmp_path):
+    """`ptinav ros` as users start it: SIGTERM ends it with exit status 0 and a zero
+    command on cmd_vel."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    from ptinav.ros.node import message_class
+
+    got = []
+    node = Node("ptinav_test_cmd", context=ros_context)
+    sub = node.create_subscription(message_class(codec.TWIST), "cmd_vel",
+                             lambda d: got.append(codec.decode_twist(codec.deserialize(d, codec.TWIST))), 10,
+                             raw=True)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(node)
+    env = dict(os.environ)  # the fixture's domain and discovery range
+    proc = subprocess.Popen([sys.executable, "-m", "ptinav.cli", "ros"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        end = time.monotonic() + 60.0
+        while time.monotonic() < end and not sub.get_publisher_count():
+            ex.spin_once(timeout_sec=0.1)
+        assert sub.get_publisher_count(), "ptinav ros did not come up"
+        ex.spin_once(timeout_sec=0.5)
+        n_before = len(got)
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=30)
+        end = time.monotonic() + 5.0
+        while time.monotonic() < end and len(got) == n_before:
+            ex.spin_once(timeout_sec=0.1)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        ex.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+    assert proc.returncode == 0, err
+    assert "stopped" in err
+    assert len(got) > n_before and got[-1] == (0.0, 0.0)

@@ -31,6 +31,7 @@ from typing import Callable, List, Optional, Tuple
 import numpy as np
 
 import rclpy
+import rclpy.duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -280,6 +281,8 @@ class PtinavNode:
         self.request_stop()
         try:
             self._publish_cmd(0.0, 0.0, None)
+            # delivered before the node goes (a reliable subscriber acknowledges it)
+            self._cmd_pub.wait_for_all_acked(rclpy.duration.Duration(seconds=1.0))
         except Exception:  # noqa: BLE001 - the context may be gone already
             pass
         self._outputs.put(None)

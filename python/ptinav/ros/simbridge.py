@@ -119,6 +119,7 @@ class SimRobotBridge:
         self._executor = SingleThreadedExecutor(context=context)
         self._executor.add_node(self.node)
         self.v_cmd = self.omega_cmd = 0.0
+        self._goal_pub = None
         # real time: simulated t ↦ system-clock ns
         self._t0_ns = time.time_ns() if not lockstep else 1_000_000_000
 
@@ -140,6 +141,21 @@ class SimRobotBridge:
                     and self._cmd_sub.get_publisher_count() > 0):
                 return True
         return False
+
+    def publish_goal(self, x: float, y: float, frame_id: str = "odom", topic: str = "/goal_pose",
+                     timeout_s: float = 30.0) -> bool:
+        """Publish a goal (PoseStamped) once its subscriber is there; False if none came."""
+        if self._goal_pub is None:
+            latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                 durability=DurabilityPolicy.VOLATILE)
+            self._goal_pub = self.node.create_publisher(message_class(codec.POSE_STAMPED), topic, latched)
+        deadline = time.monotonic() + timeout_s
+        while not self._goal_pub.get_subscription_count():
+            if time.monotonic() > deadline:
+                return False
+            self._executor.spin_once(timeout_sec=0.05)
+        self._goal_pub.publish(codec.serialize(codec.encode_goal(self.ns(self.robot.t), x, y, frame_id)))
+        return True
 
     def publish_clock(self) -> None:
         if self.lockstep:
@@ -196,6 +212,8 @@ class SimRobotBridge:
         watchdog). ``hold_for_stop(t)`` true after a step that ended at t: simulated time
         stands still until a zero command comes (or ``timeout_s``)."""
         self._result = res = BridgeResult()
+        if not self.lockstep:  # stamps on the system clock from now on
+            self._t0_ns = time.time_ns() - codec.seconds_to_ns(self.robot.t)
         limit = self.scenario.limits.time_s if time_s is None else float(time_s)
         k = int(self.params.scans_per_cycle)
         phase: Optional[int] = None
@@ -220,6 +238,8 @@ class SimRobotBridge:
                         self._executor.spin_once(timeout_sec=0.002)
                         if self._apply_commands(ns, phase is not None):
                             phase = i % k
+                            break
+                        if done is not None and done():  # the task ended: no command is due
                             break
                         if time.perf_counter() > deadline:
                             if phase is not None:
