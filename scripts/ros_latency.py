@@ -47,8 +47,9 @@ def main(argv=None) -> int:
         params.write_text("ptinav:\n  ros__parameters:\n    ros: {cmd_vel_stamped: true}\n"
                           f"    steering: {{goal_tolerance_m: {0.7 * scn.goal.tolerance}}}\n"
                           "    loop: {status_rate_hz: 0.0}\n")
+        log = open(Path(tmp) / "node.log", "w+")
         node = subprocess.Popen([sys.executable, "-m", "ptinav.cli", "ros", "--params-file", str(params)],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                                env={**os.environ, "PYTHONFAULTHANDLER": "1"}, stdout=log, stderr=subprocess.STDOUT, text=True)
         rclpy.init(domain_id=args.domain, signal_handler_options=SignalHandlerOptions.NO)
         bridge = SimRobotBridge(scn, lockstep=False)
         try:
@@ -68,20 +69,30 @@ def main(argv=None) -> int:
             res = bridge.run(time_s=args.time, done=done)
             wall = time.monotonic() - wall
             node.send_signal(signal.SIGINT)
-            node.wait(20)
+            try:
+                node.wait(20)
+            except subprocess.TimeoutExpired:
+                node.send_signal(signal.SIGABRT)
+                node.wait(5)
+                log.seek(0)
+                print(log.read()[-6000:], file=sys.stderr)
+                raise
             bridge.spin(0.5)
         finally:
             if node.poll() is None:
                 node.kill()
             bridge.close()
             rclpy.shutdown()
+            log.seek(0)
+            node_log = [line.rstrip() for line in log if line.startswith("ptinav")]
+            log.close()
     lat = np.asarray(res.latencies_s) * 1e3
     q = res.final_pose
     out = {"scenario": scn.name, "cycles_matched": int(lat.size), "steps": res.steps, "wall_s": round(wall, 1),
            "latency_ms": {"median": float(np.median(lat)), "p99": float(np.percentile(lat, 99)),
                           "max": float(lat.max())} if lat.size else None,
            "distance_to_goal_m": float(((q.x - scn.goal.xy[0]) ** 2 + (q.y - scn.goal.xy[1]) ** 2) ** 0.5),
-           "last_command": [bridge.v_cmd, bridge.omega_cmd], "node_exit": node.returncode,
+           "last_command": [bridge.v_cmd, bridge.omega_cmd], "node_exit": node.returncode, "node_log": node_log,
            "cpus": os.cpu_count(), "load_1min": os.getloadavg()[0]}
     print(json.dumps(out, indent=2))
     if args.json:

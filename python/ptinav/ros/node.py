@@ -264,7 +264,9 @@ class PtinavNode:
                 self.results.append(result)
                 self._log(f"task ended: {result.reason} after {result.cycles} cycles, "
                           f"{result.distance_to_goal_m:.2f} m from the goal")
-                if result.reason in ("interrupted", "terminated"):
+                # a signal while the loop was ending (its handler caught it) ends the node too
+                if result.reason in ("interrupted", "terminated") or \
+                        getattr(loop, "_stop_reason", None) in ("interrupted", "terminated"):
                     break
                 if max_tasks is not None and len(self.results) >= max_tasks:
                     break
