@@ -258,3 +258,30 @@ def test_ptinav_ros_process_sends_zero_when_terminated(ros_context, tmp_path):
     assert proc.returncode == 0, err
     assert "stopped" in err
     assert len(got) > n_before and got[-1] == (0.0, 0.0)
+
+
+def test_a_signal_caught_while_a_task_ends_stops_the_node(ros_context, monkeypatch):
+    """A SIGINT or SIGTERM that comes while a task is ending is caught by the loop's
+    handler; the node must end on it too, not wait for the next goal."""
+    import time
+
+    from ptinav.ros import node as node_mod
+
+    class EndsAsSignalled(node_mod.NavigationLoop):
+        def run(self):
+            self.request_stop("terminated")  # what the loop's handler does with the signal
+            return self.result("reached")    # the task had reached its goal all the same
+
+    monkeypatch.setattr(node_mod, "NavigationLoop", EndsAsSignalled)
+    n = node_mod.PtinavNode(_node_params(), context=ros_context, log=lambda line: None)
+    n.set_goal(1.0, 0.0)
+    guard = threading.Timer(10.0, n.request_stop)
+    guard.start()
+    t0 = time.monotonic()
+    try:
+        n.run()
+    finally:
+        guard.cancel()
+        n.close()
+    assert time.monotonic() - t0 < 10.0, "the node went on waiting for a goal"
+    assert [r.reason for r in n.results] == ["reached"]
