@@ -90,3 +90,40 @@ def test_replay_of_what_is_not_a_bag_is_one_line(tmp_path, capsys):
     assert main(["replay", str(tmp_path / "nothing")]) == 2
     err = capsys.readouterr().err
     assert "no such bag" in err and err.count("\n") == 1
+
+
+def test_replay_of_a_foreign_sqlite3_bag_with_other_topic_names(fig7_bag, tmp_path):
+    """A rosbag2 not written by ptinav (sqlite3 storage, its own topic names, no
+    ptinav metadata): the task starts at its first message, the goal comes from its goal
+    message (odom frame), the defaults' parameters."""
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+
+    from ptinav.core import NavigationParams
+    from ptinav.ros import codec
+    from ptinav.ros.replay import replay
+    from dataclasses import replace
+
+    src, _ = fig7_bag
+    dst = tmp_path / "foreign"
+    rename = {"/scan": "/front/scan", "/imu": "/imu/data", "/odom": "/wheel/odom", "/goal_pose": "/goal_pose",
+              "/cmd_vel": "/cmd_vel"}
+    with Reader(src) as r, Writer(dst, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
+        conns = {c.id: w.add_connection(rename[c.topic], c.msgtype, typestore=codec.TYPESTORE) for c in r.connections}
+        goal = [m for c, t, m in r.messages() if c.topic == "/goal_pose"]
+        gconn = next(c for c in r.connections if c.topic == "/goal_pose")
+        w.write(conns[gconn.id], 1, goal[0])  # first: the goal, as a planner sends it
+        for c, t, data in r.messages():
+            if c.topic != "/goal_pose":
+                w.write(conns[c.id], t, data)
+    assert any(p.suffix == ".db3" for p in dst.iterdir())
+    params = NavigationParams()
+    params = replace(params, steering=replace(params.steering, goal_tolerance_m=0.21))
+    res = replay(dst, params=params, topics={"scan": "/front/scan", "imu": "/imu/data", "odom": "/wheel/odom"})
+    assert not res.from_ptinav
+    assert res.counts["scan"] > 3000 and res.counts["imu"] > 5000 and res.counts["odom"] > 500
+    assert res.goal_xy == pytest.approx((13.0, 0.0), abs=0.01)  # G1 from S1, facing +y
+    # open loop, the recorded path: the navigator's own pose ends near the goal
+    last = res.rows[-1]
+    assert math.hypot(last[1] - 13.0, last[2]) < 0.5
+    with pytest.raises(Exception, match="no scan"):
+        replay(dst)  # the default topic names are not in it: one line naming the missing topic

@@ -39,9 +39,10 @@ def _node_params(**loop):
 
 
 class _Listener:
-    """Keeps the newest message of a topic (raw, transient local)."""
+    """Keeps the newest message of each topic (raw; transient local where latched),
+    spinning in a thread of its own."""
 
-    def __init__(self, ctx, topic, msgtype):
+    def __init__(self, ctx, topics):
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -49,24 +50,40 @@ class _Listener:
         from ptinav.ros.node import message_class
 
         self.node = Node("ptinav_test_listener", context=ctx)
-        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.msgtype, self.latest, self.count = msgtype, None, 0
-        self.node.create_subscription(message_class(msgtype), topic, self._on, qos, raw=True)
+        self.latest, self.count, self.diagnostics = {}, {}, []
+        for topic, (msgtype, latched) in topics.items():
+            qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            self.count[topic] = 0
+            self.node.create_subscription(message_class(msgtype), topic,
+                                          lambda data, t=topic, m=msgtype: self._on(t, m, data), qos, raw=True)
         self.ex = SingleThreadedExecutor(context=ctx)
         self.ex.add_node(self.node)
+        self._run = True
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
 
-    def _on(self, data):
-        self.latest = codec.deserialize(data, self.msgtype)
-        self.count += 1
+    def _spin(self):
+        while self._run:
+            self.ex.spin_once(timeout_sec=0.05)
 
-    def spin(self, until, timeout_s=20.0):
+    def _on(self, topic, msgtype, data):
+        self.latest[topic] = codec.deserialize(data, msgtype)
+        self.count[topic] += 1
+        if msgtype == codec.DIAGNOSTIC_ARRAY:
+            self.diagnostics.append(self.latest[topic])
+
+    def wait(self, topic, timeout_s=20.0):
         import time
 
         end = time.monotonic() + timeout_s
-        while not until() and time.monotonic() < end:
-            self.ex.spin_once(timeout_sec=0.05)
+        while topic not in self.latest and time.monotonic() < end:
+            time.sleep(0.05)
+        return self.latest.get(topic)
 
     def close(self):
+        self._run = False
+        self._thread.join(5.0)
         self.ex.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
 
@@ -108,12 +125,17 @@ def _cell_value(grid, xo, yo):
 def test_node_drives_the_simulated_robot_to_the_fig7_goal_and_maps_curbs_not_ramps(ros_context):
     scn = load_scenario("fig7")
     node, bridge, th = _start(ros_context, scn, _node_params())
-    grid = _Listener(ros_context, "traversability", codec.OCCUPANCY_GRID)
+    out = _Listener(ros_context, {"traversability": (codec.OCCUPANCY_GRID, True),
+                                  "elevation": (codec.POINT_CLOUD2, True),
+                                  "pti_histogram": (codec.MARKER_ARRAY, False),
+                                  "/diagnostics": (codec.DIAGNOSTIC_ARRAY, False)})
     try:
         res = bridge.run(done=lambda: bool(node.results))
         th.join(10.0)
-        grid.spin(lambda: grid.latest is not None)
+        g = out.wait("traversability")
+        cloud = out.wait("elevation")
     finally:
+        out.close()
         _stop(node, bridge, th)
     assert node.results and node.results[0].reason == "reached", node.results
     assert not (res.collided or res.stalled or res.tipped)
@@ -124,7 +146,32 @@ def test_node_drives_the_simulated_robot_to_the_fig7_goal_and_maps_curbs_not_ram
     # it took the ramps: on the way the robot left the straight line by more than 1.5 m
     assert max(abs(x - 8.0) for _, x, _ in res.trajectory) > 1.5
 
-    g = grid.latest
+    # the elevation map, in odom: the plaza before G1 above the sidewalk above the street
+    # (the map is in the body frame at the start, which may be tilted a little, so the
+    # heights are compared in order only)
+    assert cloud is not None and cloud.header.frame_id == "odom"
+    pts = codec.decode_cloud(cloud).astype(float)
+    assert pts.shape[0] > 5000
+
+    def level(xo, yo):
+        near = np.hypot(pts[:, 0] - xo, pts[:, 1] - yo) < 0.4
+        assert near.sum() > 10
+        return float(np.median(pts[near, 2]))
+
+    street, sidewalk, plaza = level(3.0, 0.0), level(7.5, 0.0), level(12.5, 0.0)  # world y 4.5, 9, 14
+    assert street + 0.05 < sidewalk < plaza - 0.05, (street, sidewalk, plaza)
+    # the PTI histogram, its valley and heading; the diagnostics
+    markers = out.latest.get("pti_histogram")
+    assert markers is not None and [m.ns for m in markers.markers][1:] == ["pti_histogram", "pti_valley", "pti_heading"]
+    assert len(markers.markers[1].points) == 2 * node.nav_params.histogram.sectors
+    assert out.count["/diagnostics"] >= 10  # once a simulated second
+    during = [d.status[0] for d in out.diagnostics if any(kv.key == "cycles" for kv in d.status[0].values)]
+    assert len(during) >= 10
+    diag = during[-1]
+    keys = {kv.key: kv.value for kv in diag.values}
+    assert diag.name == "ptinav: navigator" and int(keys["cycles"]) > 100 and keys["watchdog"] == "ok"
+    assert float(keys["rate.scan_hz"]) == pytest.approx(75.0, abs=10.0)
+
     assert g is not None and g.header.frame_id == "odom"
     sx, sy = scn.start.xy
 

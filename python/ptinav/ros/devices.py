@@ -63,9 +63,10 @@ class _Inbox:
             self._cond.notify()
 
     def reject(self, reason: str) -> None:
-        self.counters.received += 1
-        self.counters.rejected += 1
-        self.counters.last_error = reason
+        with self._cond:
+            self.counters.received += 1
+            self.counters.rejected += 1
+            self.counters.last_error = reason
 
     def take(self, timeout_s: float) -> Any:
         with self._cond:

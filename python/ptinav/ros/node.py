@@ -261,6 +261,7 @@ class PtinavNode:
                 if self._stop.is_set():
                     loop.request_stop("stopped")
                 result = loop.run()  # closes the devices, the motors stopped first
+                self.loop = None
                 self.results.append(result)
                 self._log(f"task ended: {result.reason} after {result.cycles} cycles, "
                           f"{result.distance_to_goal_m:.2f} m from the goal")
@@ -388,7 +389,7 @@ class PtinavNode:
                 if stopped:
                     level, message = codec.WARN, values["watchdog"]
                 else:
-                    message = "driving" if self.results == [] or loop.cycles else "waiting"
+                    message = "driving" if loop.cycles else "starting (gyro calibration, first scans)"
             values["output_errors"] = self.output_errors
             values["goals_rejected"] = self.goals_rejected
             self._diag_pub.publish(codec.serialize(codec.encode_diagnostics(
