@@ -210,7 +210,8 @@ class SimRobotBridge:
         of simulated time (default: the scenario's limit). ``silent_scans(t)`` true: the
         laser publishes nothing in the step that starts at simulated time t (to test the
         watchdog). ``hold_for_stop(t)`` true after a step that ended at t: simulated time
-        stands still until a zero command comes (or ``timeout_s``)."""
+        stands still until a zero command comes (or ``timeout_s``; after one such wait in
+        vain, no more)."""
         self._result = res = BridgeResult()
         if not self.lockstep:  # stamps on the system clock from now on
             self._t0_ns = time.time_ns() - codec.seconds_to_ns(self.robot.t)
@@ -221,6 +222,7 @@ class SimRobotBridge:
         wall0 = time.perf_counter()
         pending: Dict[int, float] = {}
         i = 0
+        held_in_vain = False
         while self.robot.t < limit:
             t_now = self.robot.t
             with_scan = not (silent_scans is not None and silent_scans(t_now))
@@ -265,11 +267,14 @@ class SimRobotBridge:
                         break
                 if len(pending) > 1000:
                     pending.clear()
-            if hold_for_stop is not None and hold_for_stop(self.robot.t) and (self.v_cmd, self.omega_cmd) != (0.0, 0.0):
+            if hold_for_stop is not None and not held_in_vain and hold_for_stop(self.robot.t) \
+                    and (self.v_cmd, self.omega_cmd) != (0.0, 0.0):
                 deadline = time.perf_counter() + self.timeout_s
                 while (self.v_cmd, self.omega_cmd) != (0.0, 0.0) and time.perf_counter() < deadline:
                     self._executor.spin_once(timeout_sec=0.005)
                     self._apply_commands(None, True)
+                held_in_vain = (self.v_cmd, self.omega_cmd) != (0.0, 0.0)  # no stop came: hold no more
+                res.waits_timed_out += held_in_vain
             if with_scan:
                 i += 1
             if done is not None and done():
