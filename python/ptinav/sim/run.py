@@ -1,5 +1,5 @@
 """The closed loop: simulated LMS 200, gyro and encoders → the C++ navigation cycle →
-(v, ω) → the simulated P3-DX (SPEC §9, §11).
+(v, ω) → the simulated P3-DX (paper §7.1; docs/simulator.md).
 
 Every 7 scans (93.3 ms) one :class:`ptinav.core.NavigationCycle` call turns the scans and
 the odometry samples since the last cycle into a command, exactly as on the robot. The
@@ -49,7 +49,7 @@ class LoopParams:
         n (z up, the start's position and heading), as a vertical gyro or an inclinometer
         at standstill would give them (True). Slopes are then measured against gravity, not
         against the attitude the robot happened to start with. False: n is the body frame
-        at the start (SPEC §1 to the letter).
+        at the start (paper §7.2 to the letter).
     gyro_calibration_s : float
         Before the task the robot stands still this long [s] and the mean gyro rate is
         taken as the gyro's bias, subtracted from every sample the navigator gets (5; 0:
@@ -104,7 +104,7 @@ class CycleRecord:
 
 @dataclass
 class SimResult:
-    """Outcome of one simulated run (SPEC §11 metrics)."""
+    """Outcome of one simulated run (the metrics of docs/run-format.md)."""
 
     scenario: Scenario
     ti_mode: str
@@ -149,7 +149,7 @@ class SimResult:
                 f"max roll {self.max_roll_deg:.1f}°, max pitch {self.max_pitch_deg:.1f}°")
 
     def metrics(self) -> dict:
-        """metrics.json of SPEC §11, plus the failure reason."""
+        """metrics.json (docs/run-format.md), plus the failure reason."""
         return {
             "scenario": self.scenario.name, "ti_mode": self.ti_mode, "seed": self.seed,
             "reached_goal": self.reached_goal, "collided": self.collided, "stalled": self.stalled,
@@ -170,8 +170,8 @@ class SimResult:
 
 def navigation_params_for(scenario: Scenario, ti_mode: str, base: Optional[NavigationParams],
                           loop: LoopParams) -> NavigationParams:
-    """The navigator's parameters for a scenario: ``base`` (defaults: SPEC) with the
-    steering's goal tolerance set from the scenario's and the TI mode chosen."""
+    """The navigator's parameters for a scenario: ``base`` (default: ``NavigationParams()``)
+    with the steering's goal tolerance set from the scenario's and the TI mode chosen."""
     base = base or NavigationParams()
     steering = replace(base.steering, goal_tolerance_m=loop.goal_margin * scenario.goal.tolerance)
     return replace(base, ti_mode=ti_mode, steering=steering)
@@ -189,12 +189,12 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     scenario : Scenario
         The world, start, goal and time limit.
     ti_mode : {"polar", "conventional"}
-        Traversability index of the navigator (SPEC §6).
+        Traversability index of the navigator (docs/traversability.md).
     seed : int, optional
         Seed of every random source (terrain noise stays the scenario's own
         ``world.seed``); default: the scenario's seed.
     params : NavigationParams, optional
-        Navigator parameters (default: SPEC defaults).
+        Navigator parameters (default: ``NavigationParams()``).
     loop : LoopParams
         Goal margin and give-up rules.
     on_cycle : callable, optional
@@ -241,7 +241,7 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     gx, gy = scenario.goal.xy
     goal_n = frame.to_nav(Pose(gx, gy, origin.z, 0.0, 0.0, 0.0))
     # In a level frame the navigator starts with the measured roll and pitch; in the body
-    # frame of the start (SPEC §1) its start pose is the identity.
+    # frame of the start (paper §7.2) its start pose is the identity.
     cycle.reset(frame.to_nav(start), robot.t, (goal_n.x, goal_n.y))
     if tap is not None:
         tap.start(robot.t, frame.to_nav(start), (goal_n.x, goal_n.y), gyro_bias, nav_params)
@@ -254,7 +254,9 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     refl = np.zeros((k_scans, beams))
     valid = np.zeros((k_scans, beams), dtype=bool)
     gyro_t, gyro_w, enc_t, enc_lr = [], [], [], []
-    last_ticks = np.array(robot.encoder_ticks, dtype=float)
+    # Encoder travel since the last sample [m]: tick differences over ticks per metre, in
+    # Python floats (the samples come a few per cycle).
+    last_l, last_r = (float(v) for v in robot.encoder_ticks)
 
     v_cmd = omega_cmd = 0.0
     records: list = []
@@ -267,29 +269,37 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     gave_up = reached = False
     wall0 = time.perf_counter()
 
+    pose0 = robot.true_pose
     while robot.t < scenario.limits.time_s:
-        pose0, t0 = robot.true_pose, robot.t
+        t0 = robot.t
         step = robot.step(v_cmd, omega_cmd, dt)
         scan = lidar.scan(pose0, t0, pose_end=step.pose)
+        pose0 = step.pose  # the robot's true pose until the next step
         # The scan is stamped at its middle beam, where its pose is interpolated.
         t_mid = t0 + 0.5 * (beams - 1) * scan.beam_interval_s
-        g_t, g_w = step.gyro.t, step.gyro.rates
-        e_t, inc = step.encoders.t, np.zeros((0, 2))
-        if step.encoders.t.size:
-            ticks = np.column_stack([step.encoders.left, step.encoders.right]).astype(float)
-            inc = np.diff(np.vstack([last_ticks, ticks]), axis=0) / ticks_per_m
-            last_ticks = ticks[-1]
-        s_r, s_refl, s_valid = scan.ranges, scan.reflectivity, scan.valid
-        if tap is not None:  # the navigator gets what was recorded
-            t_mid, s_r, s_refl, s_valid, g_t, g_w, e_t, inc = tap.sensors(t0, step, scan, t_mid, e_t, inc)
-        times[k] = t_mid
-        ranges[k], refl[k], valid[k] = s_r, s_refl, s_valid
+        if tap is None:
+            times[k] = t_mid
+            ranges[k], refl[k], valid[k] = scan.ranges, scan.reflectivity, scan.valid
+            gyro_t.append(step.gyro.t)
+            gyro_w.append(step.gyro.rates - gyro_bias)
+        enc = step.encoders
+        inc = []
+        if enc.t.size:
+            for left, right in zip(enc.left.tolist(), enc.right.tolist()):
+                left, right = float(left), float(right)
+                inc.append(((left - last_l) / ticks_per_m, (right - last_r) / ticks_per_m))
+                last_l, last_r = left, right
+        if tap is None:
+            enc_t.extend(enc.t.tolist())
+            enc_lr.extend(inc)
+        else:  # the navigator gets what was recorded
+            times[k], ranges[k], refl[k], valid[k], g_t, g_w, e_t, e_lr = tap.sensors(
+                t0, step, scan, t_mid, enc.t, np.array(inc, dtype=float).reshape(-1, 2))
+            gyro_t.append(g_t)
+            gyro_w.append(g_w - gyro_bias)
+            enc_t.extend(e_t.tolist())
+            enc_lr.extend(map(tuple, e_lr.tolist()))
         k += 1
-        gyro_t.append(g_t)
-        gyro_w.append(g_w - gyro_bias)
-        if e_t.size:
-            enc_t.append(e_t)
-            enc_lr.append(inc)
 
         p = step.pose
         path += math.hypot(p.x - prev_xy[0], p.y - prev_xy[1])
@@ -305,8 +315,8 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
         command, diag = cycle.run(
             times, ranges, refl, valid,
             gyro_t=np.concatenate(gyro_t), gyro_rates=np.concatenate(gyro_w),
-            encoder_t=np.concatenate(enc_t) if enc_t else None,
-            encoder_lr=np.concatenate(enc_lr) if enc_lr else None)
+            encoder_t=np.array(enc_t) if enc_t else None,
+            encoder_lr=np.array(enc_lr) if enc_lr else None)
         gyro_t, gyro_w, enc_t, enc_lr = [], [], [], []
         n_cycles += 1
         if on_scans is not None:  # recording hook (ptinav.viz): observes, changes nothing
