@@ -1,6 +1,6 @@
 """The SICK LMS 200 beam model (docs/simulator.md, "LMS 200 beam model").
 
-181 beams at 1°, bearings β_i = (i − 90)°, index 0 the rightmost (SPEC §2), cast from the
+181 beams at 1°, bearings β_i = (i − 90)°, index 0 the rightmost (docs/conventions.md), cast from the
 exact pose of the receiver (paper Eq. 11 with ptinav's :class:`MountParams`) into the
 :class:`Terrain` by the C++ ray caster. Each beam has a footprint (exit diameter plus
 divergence), so a spot straddling a depth edge returns a mixed pixel: a range between the
@@ -35,9 +35,9 @@ __all__ = [
     "lms_bearings",
 ]
 
-#: Number of values of the LMS 200 in its 180°/1° variant (SPEC §2).
+#: Number of values of the LMS 200 in its 180°/1° variant (docs/conventions.md).
 LMS_N_BEAMS = 181
-#: Farthest distance reported in mm mode [m] (values ≥ 8183 mm are codes; SPEC §8).
+#: Farthest distance reported in mm mode [m] (values ≥ 8183 mm are codes, docs/devices.md).
 LMS_MAX_RANGE_M = 8.183
 #: Lowest mm-mode value that is not a distance (LMS 2xx telegram listing, mm mode).
 LMS_FIRST_ERROR_CODE_MM = 8183
@@ -46,16 +46,25 @@ LMS_NO_ECHO_MM = 8191
 #: Dazzle (receiver blinded), mm mode. The model never produces it; listed for emulators.
 LMS_DAZZLE_MM = 8190
 
+# LmsScan.noise of every scan without noise returns (read-only, shared).
+_NO_NOISE = np.zeros(LMS_N_BEAMS, dtype=bool)
+_NO_NOISE.setflags(write=False)
+
+
+def _between(a: Pose, b: Pose, u: float) -> tuple:
+    """(x, y, z, roll, pitch, yaw) a fraction u from a to b (see :func:`pose_between`)."""
+    dyaw = (b.yaw - a.yaw + math.pi) % (2.0 * math.pi) - math.pi
+    return (a.x + u * (b.x - a.x), a.y + u * (b.y - a.y), a.z + u * (b.z - a.z),
+            a.roll + u * (b.roll - a.roll), a.pitch + u * (b.pitch - a.pitch), a.yaw + u * dyaw)
+
 
 def pose_between(a: Pose, b: Pose, u: float) -> Pose:
     """The pose a fraction u from a to b: linear, yaw along the shorter arc (as the caster)."""
-    dyaw = (b.yaw - a.yaw + math.pi) % (2.0 * math.pi) - math.pi
-    return Pose(a.x + u * (b.x - a.x), a.y + u * (b.y - a.y), a.z + u * (b.z - a.z),
-                a.roll + u * (b.roll - a.roll), a.pitch + u * (b.pitch - a.pitch), a.yaw + u * dyaw)
+    return Pose(*_between(a, b, u))
 
 
 def lms_bearings() -> np.ndarray:
-    """Bearings β_i = (i − 90)° of the 181 beams [rad], index 0 rightmost (SPEC §2)."""
+    """Bearings β_i = (i − 90)° of the 181 beams [rad], index 0 rightmost (docs/conventions.md)."""
     return np.radians(np.arange(LMS_N_BEAMS, dtype=np.float64) - 90.0)
 
 
@@ -66,9 +75,9 @@ class Lms200Params:
     Attributes
     ----------
     max_range_m : float
-        Farthest measurable range [m] (8.183: the 13-bit mm-mode scale, SPEC §8).
+        Farthest measurable range [m] (8.183: the 13-bit mm-mode scale, docs/devices.md).
     range_noise_std_m : float
-        Standard deviation of the range noise [m] (0.010, SPEC §3's σ_r).
+        Standard deviation of the range noise [m] (0.010, σ_r of docs/scan-preprocessing.md).
     divergence_rad : float
         Full divergence angle of the beam [rad] (0.25°).
     exit_diameter_m : float
@@ -92,7 +101,7 @@ class Lms200Params:
     noise_return_probability : float
         Chance per beam of a spurious return at a random range (0: off).
     scan_period_s : float
-        Time between scans [s] (1/75: 13.3 ms, SPEC §2); the mirror turns once per scan,
+        Time between scans [s] (1/75: 13.3 ms, paper §7.2); the mirror turns once per scan,
         so the 181 beams are fired over half of it, 1/360 of a period apart.
     quantize_mm : bool
         Round ranges to whole millimetres, as the device reports them (True).
@@ -192,7 +201,8 @@ class LmsScan:
     mixed : numpy.ndarray, bool[181]
         Ground truth: the beam's spot straddled a depth edge.
     noise : numpy.ndarray, bool[181]
-        Ground truth: the value is a spurious noise return.
+        Ground truth: the value is a spurious noise return (a shared read-only array of
+        False when the model has no noise returns).
     """
 
     t: float
@@ -225,7 +235,7 @@ class Lms200Model:
     terrain : Terrain
         The world.
     mount : MountParams
-        Mounting geometry of the LRF on the robot (SPEC §2).
+        Mounting geometry of the LRF on the robot (docs/conventions.md).
     params : Lms200Params
         Beam and noise model.
     seed : int, numpy.random.Generator or None
@@ -303,9 +313,11 @@ class Lms200Model:
             # the last; beam i fires at t + i·Δt whether or not it is simulated, so the subset
             # is cast between the poses of its own first and last beams.
             lo, hi = self._cast
-            pose, end = pose_between(pose, end, lo / (LMS_N_BEAMS - 1)), pose_between(pose, end, hi / (LMS_N_BEAMS - 1))
-        first = pose._native()
-        last = first if end is pose else end._native()
+            first = _core._Pose(*_between(pose, end, lo / (LMS_N_BEAMS - 1)))
+            last = _core._Pose(*_between(pose, end, hi / (LMS_N_BEAMS - 1)))
+        else:
+            first = pose._native()
+            last = first if end is pose else end._native()
         p = self.params
         if p.noise_return_probability == 0.0:
             # Casting and the device side in one native call (_measure's arithmetic, see
@@ -317,8 +329,7 @@ class Lms200Model:
                 p.range_noise_std_m, p.max_range_m, p.quantize_mm)
             return LmsScan(t=float(t), bearings=self._bearings, ranges=ranges, reflectivity=refl,
                            valid=valid, range_mm=range_mm, beam_interval_s=p.beam_interval_s,
-                           true_ranges=true_ranges, mixed=mixed,
-                           noise=np.zeros(LMS_N_BEAMS, dtype=bool))
+                           true_ranges=true_ranges, mixed=mixed, noise=_NO_NOISE)
         rng_true, remission, echo, mixed, _gap = _core.sim_cast_scan(
             self.terrain._native, first, last, self._native_mount, self._bearing_list,
             self._native_params)

@@ -14,7 +14,7 @@ robot over. Sensors: quantised wheel-encoder ticks with slip noise, and body-fra
 
 The true pose is always available for evaluation. :class:`NavFrame` converts between
 the world frame and the navigation frame n, which is the body frame at the start
-(SPEC §1).
+(docs/conventions.md).
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ __all__ = [
 ]
 
 
-# --- rotations (SPEC §1: R_nb = Rz(yaw)·Ry(pitch)·Rx(roll)) ------------------------------
+# --- rotations (docs/conventions.md: R_nb = Rz(yaw)·Ry(pitch)·Rx(roll)) ------------------
 
 def rotation_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """R = Rz(yaw)·Ry(pitch)·Rx(roll), 3 × 3."""
@@ -95,7 +95,7 @@ def euler_rates_from_body_rates(rates, roll: float, pitch: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class NavFrame:
-    """The navigation frame n as seen from the world (SPEC §1: n = body frame at start).
+    """The navigation frame n as seen from the world (n = body frame at start, paper §7.2).
 
     Attributes
     ----------
@@ -111,7 +111,7 @@ class NavFrame:
 
         With ``level=True`` only the start's position and yaw are kept (n's z axis points
         up, as for a navigator that knows its initial roll and pitch); the default follows
-        SPEC §1 to the letter, roll and pitch included.
+        paper §7.2 to the letter, roll and pitch included.
         """
         if level:
             start_pose = Pose(start_pose.x, start_pose.y, start_pose.z, 0.0, 0.0, start_pose.yaw)
@@ -466,7 +466,7 @@ class P3dxModel:
 
         self._v = 0.0
         self._omega = 0.0
-        self._rates = np.zeros(3)
+        self._rates = (0.0, 0.0, 0.0)  # body rates of the last substep [rad/s]
         self.collided = False
         self.stalled = False
         self.tipped = False
@@ -515,7 +515,7 @@ class P3dxModel:
     @property
     def true_body_rates(self) -> np.ndarray:
         """True body angular rates over the last substep [rad/s] (no bias, no noise)."""
-        return self._rates.copy()
+        return np.array(self._rates, dtype=float)
 
     @property
     def gyro_bias(self) -> np.ndarray:
@@ -675,7 +675,7 @@ class P3dxModel:
         self._t = t_end
         # log(R_oldᵀ R_new) / h, the mean body rate over the substep (_rotation_log).
         rates3 = _core.sim_body_rates(*att_old, self._roll, self._pitch, self._yaw, h)
-        self._rates = np.array(rates3)
+        self._rates = rates3
         rx, ry, rz = rates3
 
         # Encoders: the rolled distance, scaled and with random slip (σ ∝ √distance).
@@ -706,7 +706,7 @@ class P3dxModel:
         sigma = p.gyro_noise_density * math.sqrt(p.gyro_rate_hz)
         t_prev = t_start
         acc = self._gyro_acc
-        bx, by, bz = (float(v) for v in self._gyro_bias)
+        bx, by, bz = self._gyro_bias.tolist()
         while self._next_gyro / p.gyro_rate_hz <= self._t + 1e-9:
             ts = self._next_gyro / p.gyro_rate_hz
             dt_acc = max(0.0, ts - t_prev)
