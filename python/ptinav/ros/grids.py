@@ -1,4 +1,4 @@
-"""The map's layers as a ROS robot's tools want them (docs/ros.md, "Traversability grid").
+"""The map's layers as a ROS robot's tools want them (docs/ros.md, "Topics").
 
 :func:`map_grid` makes the navigator's sparse terrain map (``NavigationCycle.map_cells``)
 dense; :func:`traversability_values` turns it into the cost layer of an OccupancyGrid,
