@@ -181,7 +181,7 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
                    params: Optional[NavigationParams] = None, loop: LoopParams = LoopParams(),
                    on_cycle: Optional[Callable[[CycleRecord], None]] = None,
                    keep_records: bool = True,
-                   on_scans: Optional[Callable[..., None]] = None) -> SimResult:
+                   on_scans: Optional[Callable[..., None]] = None, tap=None) -> SimResult:
     """Run a scenario in closed loop until the goal, a failure, or the time limit.
 
     Parameters
@@ -207,6 +207,13 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
         scans (arrays reused by the next cycle: copy what you keep), the
         :class:`NavigationCycle` (its pose history registers them) and the
         navigation frame's :class:`~ptinav.sim.robot.NavFrame`. It only observes.
+    tap : object, optional
+        Recorder of the sensor streams and commands (``ptinav sim --bag``,
+        :class:`ptinav.ros.bag.SimRecorder`): ``calibration(step)``, ``sensors(t0, step,
+        scan, t_mid, enc_t, enc_inc)``, ``start(t, pose, goal, gyro_bias, params)`` and
+        ``command(t, v, omega)``. ``calibration`` and ``sensors`` return the samples as
+        recorded, and the navigator gets those, so that a replay of the recording
+        (``ptinav replay``) gives the same commands bit for bit.
     """
     seed = scenario.world.seed if seed is None else int(seed)
     seeds = np.random.SeedSequence(seed).spawn(2)
@@ -222,7 +229,8 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     # Gyro bias at standstill, before the task (LoopParams.gyro_calibration_s).
     gyro_bias = np.zeros(3)
     if loop.gyro_calibration_s > 0.0:
-        rates = [robot.step(0.0, 0.0, dt).gyro.rates for _ in range(math.ceil(loop.gyro_calibration_s / dt))]
+        steps = (robot.step(0.0, 0.0, dt) for _ in range(math.ceil(loop.gyro_calibration_s / dt)))
+        rates = [st.gyro.rates if tap is None else tap.calibration(st) for st in steps]
         rates = np.concatenate(rates)
         if rates.shape[0]:
             gyro_bias = rates.mean(axis=0)
@@ -235,6 +243,8 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     # In a level frame the navigator starts with the measured roll and pitch; in the body
     # frame of the start (paper §7.2) its start pose is the identity.
     cycle.reset(frame.to_nav(start), robot.t, (goal_n.x, goal_n.y))
+    if tap is not None:
+        tap.start(robot.t, frame.to_nav(start), (goal_n.x, goal_n.y), gyro_bias, nav_params)
     ticks_per_m = robot.params.ticks_per_m
     k_scans = nav_params.scans_per_cycle
     beams = nav_params.scan.beams
@@ -266,18 +276,30 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
         scan = lidar.scan(pose0, t0, pose_end=step.pose)
         pose0 = step.pose  # the robot's true pose until the next step
         # The scan is stamped at its middle beam, where its pose is interpolated.
-        times[k] = t0 + 0.5 * (beams - 1) * scan.beam_interval_s
-        ranges[k], refl[k], valid[k] = scan.ranges, scan.reflectivity, scan.valid
-        k += 1
-        gyro_t.append(step.gyro.t)
-        gyro_w.append(step.gyro.rates - gyro_bias)
+        t_mid = t0 + 0.5 * (beams - 1) * scan.beam_interval_s
+        if tap is None:
+            times[k] = t_mid
+            ranges[k], refl[k], valid[k] = scan.ranges, scan.reflectivity, scan.valid
+            gyro_t.append(step.gyro.t)
+            gyro_w.append(step.gyro.rates - gyro_bias)
         enc = step.encoders
+        inc = []
         if enc.t.size:
-            enc_t.extend(enc.t.tolist())
             for left, right in zip(enc.left.tolist(), enc.right.tolist()):
                 left, right = float(left), float(right)
-                enc_lr.append(((left - last_l) / ticks_per_m, (right - last_r) / ticks_per_m))
+                inc.append(((left - last_l) / ticks_per_m, (right - last_r) / ticks_per_m))
                 last_l, last_r = left, right
+        if tap is None:
+            enc_t.extend(enc.t.tolist())
+            enc_lr.extend(inc)
+        else:  # the navigator gets what was recorded
+            times[k], ranges[k], refl[k], valid[k], g_t, g_w, e_t, e_lr = tap.sensors(
+                t0, step, scan, t_mid, enc.t, np.array(inc, dtype=float).reshape(-1, 2))
+            gyro_t.append(g_t)
+            gyro_w.append(g_w - gyro_bias)
+            enc_t.extend(e_t.tolist())
+            enc_lr.extend(map(tuple, e_lr.tolist()))
+        k += 1
 
         p = step.pose
         path += math.hypot(p.x - prev_xy[0], p.y - prev_xy[1])
@@ -300,6 +322,8 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
         if on_scans is not None:  # recording hook (ptinav.viz): observes, changes nothing
             on_scans(times, ranges, refl, valid, cycle, frame)
         v_cmd, omega_cmd = command.v_mps, command.omega_radps
+        if tap is not None:
+            tap.command(robot.t, v_cmd, omega_cmd)
 
         if keep_records or on_cycle is not None:
             rec = CycleRecord(
