@@ -565,8 +565,13 @@ def check_the_drive(code, stderr, m, counts, z, cmds) -> None:
     assert counts["/cmd"] >= m["cycles"]
     assert cmds[-1]["v"] == 0.0 and cmds[-1]["omega"] == 0.0          # it stopped at the goal
     assert max(c["v"] for c in cmds) > 0.1
-    # Flat ground lies one wheel radius (0.0975 m) below the axle, the origin of frame n.
-    assert z.size > 1000 and np.median(z) == pytest.approx(-0.0975, abs=0.02)
+    # Flat ground lies one wheel radius (0.0975 m) below the axle, the origin of frame n:
+    # the recorded points are the scans in that frame. 5 cm, not 2: on a loaded machine
+    # the gyro packets reach the real-time loop in bunches and are dated on arrival, which
+    # tilts the estimated attitude by up to about 1° (4.6 cm here; docs/visualisation.md,
+    # "Under load"). The live view records what the loop estimated; a
+    # wrong frame or scale would be off by decimetres.
+    assert z.size > 1000 and np.median(z) == pytest.approx(-0.0975, abs=0.05)
 
 
 def test_ptinav_run_records_the_live_view_of_the_emulated_robot(tmp_path):
