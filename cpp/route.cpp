@@ -395,7 +395,6 @@ void RoutePlanner::replan(const TerrainMap& map, const Pose& pose) {
   // direction to the cell's clearly level neighbours (the grid's edges would make a staircase of
   // any boundary that is not axis-aligned). A side face, the wall of a ramp cut or a
   // flare's curb line grows there from nothing: its low part is no step the maps show.
-  auto sloped = [&](std::size_t i) { return fall_[2 * i] != 0.0f || fall_[2 * i + 1] != 0.0f; };
   for (int r = 0; r < nj_; ++r) {
     for (int c = 0; c < ni_; ++c) {
       const std::size_t w = static_cast<std::size_t>(r) * ni_ + c;
@@ -486,15 +485,7 @@ void RoutePlanner::replan(const TerrainMap& map, const Pose& pose) {
       // magnitudes; both cells must allow it.
       if (kind_[v] == kSeen && !(dirs_[v] >> d & 1u)) continue;
       if (kind_[u] == kSeen && !(dirs_[u] >> d & 1u)) continue;
-      // Onto or off a sloped cell from a level one only within 45° of its fall line: a
-      // ramp is entered at its foot and left at its top, never over its side.
-      const bool su = sloped(u), sv = sloped(v);
-      if (su != sv) {
-        const std::int32_t w = su ? u : v;
-        const double len_m = std::hypot(m.di, m.dj);
-        const double along = std::abs(fall_[2 * w] * m.di + fall_[2 * w + 1] * m.dj) / len_m;
-        if (along < kCos45) continue;
-      }
+      if (!along_fall_line(u, v, m.di, m.dj)) continue;
       if (std::abs(m.di) + std::abs(m.dj) == 3) {
         Move via[2];
         passed(m, via);
@@ -574,6 +565,15 @@ void RoutePlanner::follow(const Pose& pose) {
   }
 }
 
+bool RoutePlanner::sloped(std::size_t i) const { return fall_[2 * i] != 0.0f || fall_[2 * i + 1] != 0.0f; }
+
+bool RoutePlanner::along_fall_line(std::size_t a, std::size_t b, double dx, double dy) const {
+  const bool sa = sloped(a), sb = sloped(b);
+  if (sa == sb) return true;
+  const std::size_t w = sa ? a : b;
+  return std::abs(fall_[2 * w] * dx + fall_[2 * w + 1] * dy) >= kCos45 * std::hypot(dx, dy);
+}
+
 bool RoutePlanner::visible(const Eigen::Vector2d& from, const Eigen::Vector2d& to) const {
   const Eigen::Vector2d d = to - from;
   const double len = d.norm();
@@ -608,14 +608,8 @@ bool RoutePlanner::visible(const Eigen::Vector2d& from, const Eigen::Vector2d& t
       left_start = true;
       if (kind == kSeen && !(dirs_[k] >> move & 1u)) return false;
     }
-    // Onto or off a ramp only within 45° of its fall line, as the way itself (replan()).
-    if (prev >= 0 && kind_[prev] != kClosed && kind != kClosed) {
-      const bool sp = fall_[2 * prev] != 0.0f || fall_[2 * prev + 1] != 0.0f;
-      const bool sk = fall_[2 * k] != 0.0f || fall_[2 * k + 1] != 0.0f;
-      if (sp != sk) {
-        const std::int32_t w = sk ? k : prev;
-        if (std::abs(fall_[2 * w] * u.x() + fall_[2 * w + 1] * u.y()) < kCos45) return false;
-      }
+    if (prev >= 0 && kind_[prev] != kClosed && kind != kClosed && !along_fall_line(prev, k, u.x(), u.y())) {
+      return false;
     }
     prev = k;
   }

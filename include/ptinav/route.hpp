@@ -139,6 +139,12 @@ class RoutePlanner {
   // it starts in, sloped cells only in their allowed directions, ramps entered and left
   // within 45° of their fall line.
   bool visible(const Eigen::Vector2d& from, const Eigen::Vector2d& to) const;
+  // Whether plan cell i is sloped (steeper than ramp_slope_deg, with a fall line).
+  bool sloped(std::size_t i) const;
+  // Whether a move in direction (dx, dy) between neighbouring plan cells a and b keeps
+  // the ramp rule: between a ramp cell and a level one only within 45° of the ramp's fall
+  // line, so that a ramp is entered at its foot and left at its top, never over its side.
+  bool along_fall_line(std::size_t a, std::size_t b, double dx, double dy) const;
   void replan(const TerrainMap& map, const Pose& pose);
   void follow(const Pose& pose);
   std::int64_t key(int pi, int pj) const;
