@@ -173,6 +173,24 @@ def _open_bag(bag: Path, scn, params):
         raise UserError(f"--bag: {exc}") from None
 
 
+def _open_run_bag(bag: Path, cfg):
+    """The recorder of ``ptinav run --bag``: the LMS 200's beams 1/(360 · 75) s apart, the
+    P3-DX's kinematic track for the wheel odometry."""
+    try:
+        from ptinav.ros.bag import BagError, RunRecorder
+    except ImportError as exc:
+        raise UserError(f"--bag needs the ros extra (pip install 'ptinav[ros]'): {exc}") from None
+    from ptinav.devices.lms200 import MIRROR_HZ
+    from ptinav.p3dx_geometry import KINEMATIC_TRACK_M
+
+    layout = cfg.navigation_params().scan
+    beam_interval_s = layout.angular_step_rad / (2.0 * math.pi * MIRROR_HZ)
+    try:
+        return RunRecorder(bag, layout, track_m=KINEMATIC_TRACK_M, beam_interval_s=beam_interval_s)
+    except BagError as exc:
+        raise UserError(f"--bag: {exc}") from None
+
+
 def _write_plots(result, out_dir: Path, animation: bool) -> None:
     """Plots, maps, histograms, animation and cloud of a run (ptinav.viz)."""
     try:
@@ -217,9 +235,14 @@ def run(
         None, "--config", "-c", help="Robot configuration (TOML); keys left out keep their defaults."),
     goal: Optional[Tuple[float, float]] = typer.Option(
         None, "--goal", metavar="X Y",
-        help="Goal in the navigation frame, the robot's body frame at the start (x ahead, y left), in metres."),
+        help="Goal in the navigation frame: level, at the robot's position and heading at the start "
+             "(x ahead, y left), in metres."),
     out: Optional[Path] = typer.Option(
         None, "--out", help="Write run_metrics.json and trajectory.csv into this directory."),
+    bag: Optional[Path] = typer.Option(
+        None, "--bag", metavar="DIR",
+        help="Record the sensor streams and the navigator's commands as a rosbag2 MCAP directory "
+             "(ptinav replay DIR re-runs them; needs the ros extra)."),
     print_config: bool = typer.Option(
         False, "--print-config", help="Print the configuration (the defaults, or --config over them) as TOML and exit."),
     live: bool = _LIVE_OPTION,
@@ -251,17 +274,23 @@ def run(
 
     from ptinav.nav.robot import StartupError, describe, run_on_robot
 
-    view = tap = None
+    view = tap = recorder = None
+    if bag is not None:
+        recorder = _open_run_bag(bag, cfg)
     if live or live_address is not None or record is not None:  # live view (docs/visualisation.md)
         from ptinav.viz.live import RobotLiveTap
 
         view = _open_live_view(live or live_address is not None, live_address, record, "nav", "ptinav run")
         tap = RobotLiveTap(view)
     try:
-        result = run_on_robot(cfg, (goal[0], goal[1]), out_dir=out, live=tap)
+        result = run_on_robot(cfg, (goal[0], goal[1]), out_dir=out, live=tap, recorder=recorder)
     except StartupError as exc:
         raise UserError(str(exc)) from None
     finally:
+        if recorder is not None:
+            recorder.close()
+            typer.echo(f"ptinav run: wrote {bag}/ ({', '.join(f'{n} {k}' for k, n in recorder.counts.items())} "
+                       f"messages)", err=True)
         if view is not None:
             view.close()
             typer.echo(f"ptinav run: {view.summary()}", err=True)

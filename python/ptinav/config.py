@@ -40,6 +40,7 @@ from ptinav.devices.clock import port_problem
 from ptinav.devices.gyro import BAUDRATE as GYRO_BAUDRATE
 from ptinav.devices.lms200 import BAUD_CODES as LMS_BAUDRATES
 from ptinav.devices.p3dx import P3DXParams
+from ptinav.nav.navigator import TaskParams
 from ptinav.nav.params import LoopParams, RobotLimits, WatchdogParams
 
 
@@ -265,7 +266,7 @@ def _table_class_name(table: str) -> str:
 #: ``histogram.equalize_sectors = true``) are the file's — with its own scalars in
 #: [navigation]; the loop tables come from ptinav.nav.params.
 _DEFAULTS: Dict[str, Any] = {"limits": RobotLimits(), "watchdog": WatchdogParams(), "loop": LoopParams(),
-                             "navigation": NavigationParams()}
+                             "task": TaskParams(), "navigation": NavigationParams()}
 _nested_tables(_DEFAULTS["navigation"], _DEFAULTS)
 
 #: Tables in file order, with their models.
@@ -340,6 +341,10 @@ class _ConfigBase(BaseModel):
     def loop_params(self) -> LoopParams:
         """The ``[loop]`` table as :class:`ptinav.nav.LoopParams`."""
         return self._assemble(LoopParams, "loop")
+
+    def task_params(self) -> TaskParams:
+        """The ``[task]`` table as :class:`ptinav.nav.TaskParams`."""
+        return self._assemble(TaskParams, "task")
 
     def replace(self, **tables: Mapping[str, Any]) -> "_ConfigBase":
         """A copy with some keys of some tables changed, validated like a file, e.g.

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from ptinav.core import Pose
 from ptinav.devices.errors import ConnectionLost, DeviceTimeout
-from ptinav.nav import (CommandLimiter, DeviceReader, EncoderSample, LoopParams, NavigationLoop,
+from ptinav.nav import (CommandLimiter, DeviceReader, EncoderSample, LoopParams, NavigationLoop, TaskParams,
                         RateSample, RobotLimits, ScanSample, StatusLine, WatchdogParams, rate_sample)
 
 BEAMS = 181
@@ -64,7 +64,7 @@ class FakeCycle:
         gave_up = self.gave_up_at is not None and i >= self.gave_up_at
         if gave_up:
             v, w = 0.0, 0.0
-        return (SimpleNamespace(v_mps=v, omega_radps=w, heading_rad=0.0, distance_to_goal_m=1.0,
+        return (SimpleNamespace(v_mps=v, omega_radps=w, heading_rad=0.0, distance_to_goal_m=1.0, blocked=False,
                                 reached=reached, gave_up=gave_up),
                 SimpleNamespace(pose=Pose(x=0.01 * i)))
 
@@ -468,7 +468,7 @@ class FakeBase(RecordingBase):
 
 
 def threaded_loop(gyro_rates=(0.0, 0.0, 0.0), **kw):
-    kw.setdefault("loop", LoopParams(gyro_calibration_s=0.0))
+    kw.setdefault("task", TaskParams(gyro_calibration_s=0.0))
     laser, gyro, base = FakeLaser(), FakeGyro(gyro_rates), FakeBase()
     loop = NavigationLoop(laser, gyro, base, (5.0, 0.0), cycle=FakeCycle(), status=StatusLine(0), **kw)
     return loop, laser, gyro, base
@@ -476,7 +476,7 @@ def threaded_loop(gyro_rates=(0.0, 0.0, 0.0), **kw):
 
 def test_the_gyro_bias_measured_at_standstill_is_taken_off_every_sample():
     bias = (0.001, -0.002, 0.003)  # rad/s
-    loop, laser, gyro, base = threaded_loop(bias, loop=LoopParams(gyro_calibration_s=0.4, status_rate_hz=0))
+    loop, laser, gyro, base = threaded_loop(bias, loop=LoopParams(status_rate_hz=0), task=TaskParams(gyro_calibration_s=0.4))
     base.still_until = time.monotonic() + 0.6
     threading.Timer(1.4, loop.request_stop).start()
     t_begin = time.monotonic()
@@ -493,8 +493,8 @@ def test_the_gyro_bias_measured_at_standstill_is_taken_off_every_sample():
 
 
 def test_a_robot_that_moves_during_the_gyro_calibration_keeps_a_zero_bias():
-    loop, laser, gyro, base = threaded_loop((0.01, 0.0, 0.0), loop=LoopParams(gyro_calibration_s=0.3,
-                                                                               status_rate_hz=0))
+    loop, laser, gyro, base = threaded_loop((0.01, 0.0, 0.0), loop=LoopParams(status_rate_hz=0),
+                                            task=TaskParams(gyro_calibration_s=0.3))
     threading.Timer(0.8, loop.request_stop).start()
     cal = loop.run().gyro_calibration
     assert cal["robot_moved"] and not cal["used"] and cal["bias_radps"] == [0.0, 0.0, 0.0]
@@ -541,8 +541,7 @@ def test_a_laser_stall_stops_the_robot_until_scans_return():
 
 def test_a_lost_laser_port_is_reopened_and_driving_resumes():
     # reopening takes 0.35 s, longer than the scan watchdog
-    loop, laser, gyro, base = threaded_loop(loop=LoopParams(reconnect_delay_s=0.35, status_rate_hz=0,
-                                                            gyro_calibration_s=0.0))
+    loop, laser, gyro, base = threaded_loop(loop=LoopParams(reconnect_delay_s=0.35, status_rate_hz=0))
     laser.lose_at = time.monotonic() + 0.6
     threading.Timer(2.0, loop.request_stop).start()
     result = loop.run()
@@ -607,7 +606,7 @@ def test_the_status_line_shows_the_fault_and_no_speed_the_base_did_not_take():
 
 
 def test_a_device_lost_during_the_gyro_calibration_ends_the_run():
-    loop, laser, gyro, base = threaded_loop(loop=LoopParams(gyro_calibration_s=30.0, status_rate_hz=0),
+    loop, laser, gyro, base = threaded_loop(loop=LoopParams(status_rate_hz=0), task=TaskParams(gyro_calibration_s=30.0),
                                             watchdog=WatchdogParams(device_lost_s=0.6))
     laser.stall = (time.monotonic() + 0.2, time.monotonic() + 60.0)
     timer = threading.Timer(10.0, loop.request_stop)
@@ -622,8 +621,7 @@ def test_a_device_lost_during_the_gyro_calibration_ends_the_run():
 
 
 def test_a_port_that_does_not_come_back_ends_the_run_with_the_motors_stopped():
-    loop, laser, gyro, base = threaded_loop(loop=LoopParams(reconnect_delay_s=0.1, status_rate_hz=0,
-                                                            gyro_calibration_s=0.0),
+    loop, laser, gyro, base = threaded_loop(loop=LoopParams(reconnect_delay_s=0.1, status_rate_hz=0),
                                             watchdog=WatchdogParams(device_lost_s=0.8))
 
     def refuse():

@@ -332,7 +332,7 @@ def test_a_killed_emulator_ends_the_run_within_device_lost_s_with_the_message_me
         goal = [float(v) for v in text.split("goal in the navigation frame:")[1].split()[:2]]
         cfg = load_config(tmp_path / "emulated.toml").replace(
             watchdog={"device_lost_s": lost_s},
-            loop={"time_limit_s": 90.0, "status_rate_hz": 4.0, "gyro_calibration_s": 1.0})
+            loop={"time_limit_s": 90.0, "status_rate_hz": 4.0}, task={"gyro_calibration_s": 1.0})
         cfg.save(tmp_path / "robot.toml")
         run = subprocess.Popen([sys.executable, "-m", "ptinav.cli", "run", "--config", str(tmp_path / "robot.toml"),
                                 "--goal", repr(goal[0]), repr(goal[1]), "--out", str(tmp_path / "out")],

@@ -20,7 +20,8 @@ from ptinav.config import config_from_toml
 from ptinav.core import ClearanceParams, NavigationParams, RouteParams
 from ptinav.sim import load_scenario
 from ptinav.sim.families import FAMILIES, make_world
-from ptinav.sim.run import LoopParams, run_simulation
+from ptinav.nav.navigator import TaskParams
+from ptinav.sim.run import run_simulation
 
 #: The navigator the benchmark measures with the route (docs/benchmark.md).
 ROUTED = NavigationParams(
@@ -63,7 +64,7 @@ def test_an_unreachable_goal_ends_in_the_routes_give_up():
     # way is left: it stops and gives up by the route's rule, before the time limit (the
     # simulator's own rules are set out of reach).
     r = run_simulation(load_scenario("unreachable"), params=ROUTED, keep_records=True,
-                       loop=LoopParams(give_up_s=1e6, blocked_give_up_s=1e6))
+                       task=TaskParams(give_up_s=1e6, blocked_give_up_s=1e6))
     assert not (r.collided or r.stalled or r.tipped), r.verdict
     assert r.gave_up and not r.timed_out and not r.reached_goal, r.verdict
     last = r.records[-1]
@@ -73,7 +74,7 @@ def test_an_unreachable_goal_ends_in_the_routes_give_up():
 
 def test_the_route_is_off_unless_enabled():
     r = run_simulation(load_scenario("fig7"), params=replace(ROUTED, route=RouteParams(enabled=False)),
-                       keep_records=True, loop=LoopParams(give_up_s=5.0))
+                       keep_records=True, task=TaskParams(give_up_s=5.0))
     assert all(rec.route["plan_cells"] == 0 for rec in r.records)
 
 

@@ -218,10 +218,10 @@ def test_the_same_seed_gives_the_same_trajectory_and_another_seed_another(runs):
                                           ("level_start", 1), ("gyro_calibration_s", -0.1),
                                           ("gyro_calibration_s", math.inf)])
 def test_loop_params_reject_impossible_values_naming_the_field(field, value):
-    from ptinav.sim.run import LoopParams
+    from ptinav.nav.navigator import TaskParams
 
     with pytest.raises(ValueError, match=field):
-        LoopParams(**{field: value})
+        TaskParams(**{field: value})
 
 
 def test_a_level_start_gives_the_navigator_the_start_attitude_and_the_other_the_identity():
@@ -230,12 +230,12 @@ def test_a_level_start_gives_the_navigator_the_start_attitude_and_the_other_the_
     # the start attitude reads zero and the frame carries the tilt.
     from dataclasses import replace
 
-    from ptinav.sim.run import LoopParams
+    from ptinav.nav.navigator import TaskParams
 
     scn = load_scenario("boxes")
     scn = replace(scn, limits=replace(scn.limits, time_s=7.0))
-    level = run_simulation(scn, seed=1, loop=LoopParams())
-    body = run_simulation(scn, seed=1, loop=LoopParams(level_start=False))
+    level = run_simulation(scn, seed=1, task=TaskParams())
+    body = run_simulation(scn, seed=1, task=TaskParams(level_start=False))
     t_lvl, e_lvl = level.records[0].true_pose, level.records[0].estimated_pose
     assert abs(t_lvl.pitch) > math.radians(1.0)
     assert e_lvl.pitch == pytest.approx(t_lvl.pitch, abs=math.radians(0.2))

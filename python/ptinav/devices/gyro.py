@@ -380,6 +380,9 @@ class GyroSample:
         Body angular rates about REP-103 x (forward), y (left), z (up) [rad/s].
     accel_g_sensor : numpy.ndarray or None
         Accelerations in the sensor's own axes and sign convention [g], if sent.
+    gravity_body : numpy.ndarray or None
+        The same turned into REP-103 body axes (``R_body_sensor``): at rest, the direction
+        of gravity [g] ((0, 0, −1) level, VGM §3.1).
     roll_rad, pitch_rad : float or None
         The vertical gyro's own attitude (angle mode).
     temperature_c : float or None
@@ -391,6 +394,7 @@ class GyroSample:
     t_monotonic: float
     rates_radps: np.ndarray
     accel_g_sensor: Optional[np.ndarray] = None
+    gravity_body: Optional[np.ndarray] = None
     roll_rad: Optional[float] = None
     pitch_rad: Optional[float] = None
     temperature_c: Optional[float] = None
@@ -570,8 +574,9 @@ class CrossbowVG700(RateGyro):
         roll = pitch = None
         if pkt.angles is not None:
             roll, pitch = (math.radians(a) for a in angle_deg(pkt.angles))
+        acc = accel_g(pkt.accels, self.accel_range_g)
         return GyroSample(t_monotonic=t_monotonic, rates_radps=self.R_body_sensor @ w_sensor,
-                          accel_g_sensor=accel_g(pkt.accels, self.accel_range_g),
+                          accel_g_sensor=acc, gravity_body=self.R_body_sensor @ acc,
                           roll_rad=roll, pitch_rad=pitch,
                           temperature_c=temperature_c(pkt.temperature), timer=pkt.timer)
 

@@ -36,6 +36,7 @@ from typing import List, Optional, Tuple, Union
 import numpy as np
 
 from ptinav.core import Pose
+from ptinav.devices.gyro import R_FRD_TO_FLU
 from ptinav.devices.p3dx import P3DXParams
 from ptinav.p3dx_geometry import diff_conv_factor, wheel_speeds
 from ptinav.emulators.gyro import VG700Emulator
@@ -43,7 +44,8 @@ from ptinav.emulators.lms200 import LMS200Emulator, lms_model
 from ptinav.emulators.p3dx import P3DXEmulator, P3DXState
 from ptinav.emulators.pty import FaultConfig
 from ptinav.sim.lidar import LMS_N_BEAMS, Lms200Model, pose_between
-from ptinav.sim.robot import P3dxModel
+from ptinav.nav.navigator import gravity_in_body
+from ptinav.sim.robot import NavFrame, P3dxModel
 from ptinav.sim.scenario import Scenario
 from ptinav.sim.terrain import Terrain
 
@@ -205,7 +207,9 @@ class EmulatedRobot:
         self.robot = P3dxModel.from_scenario(self.terrain, scenario, seed=np.random.default_rng(seeds[0]))
         self.lidar = Lms200Model(self.terrain, params=scenario.lidar_params(),
                                  seed=np.random.default_rng(seeds[1]))
-        self.frame = self.robot.nav_frame
+        # the robot loop's navigation frame: level, at the start's position and heading
+        # (TaskParams.level_start, docs/navigator.md); its roll and pitch it measures
+        self.frame = NavFrame.from_start(self.robot.true_pose, level=True)
         self.log = WorldLog()
         self._lock = threading.Lock()
         self._step_lock = threading.Lock()  # one simulation step at a time (two threads step)
@@ -232,7 +236,7 @@ class EmulatedRobot:
         self.lms_variant = lms_variant
         self.lms = LMS200Emulator(self._scan_at_tick, symlink=d / "lms", model=lms_variant,
                                   availability=0x02 if lms_real_time_indices else 0)
-        self.gyro = VG700Emulator(self._rates_source, symlink=d / "gyro")
+        self.gyro = VG700Emulator(self._rates_source, accel_source=self._accel_source, symlink=d / "gyro")
         # the P3-DX emulators describe the simulated robot: DiffConvFactor from its kinematic
         # track, and its speed and acceleration limits in SETV / SETRV clamping and CONFIGpac
         rp = self.robot.params
@@ -302,13 +306,13 @@ class EmulatedRobot:
     def robot_config(self, base=None, via_tcp: bool = False):
         """A :class:`ptinav.config.Config` pointing at these devices (``base`` with the
         ports, the mount the simulated LMS uses, the encoder scale the P3-DX emulator
-        reports in and the steering's goal tolerance set for the scenario's)."""
+        reports in and the steering's goal tolerance set to the scenario's: the navigator
+        stops at ``TaskParams.goal_margin`` of it)."""
         from ptinav.config import Config
-        from ptinav.sim.run import LoopParams as SimLoopParams
 
         base = base if base is not None else Config()
         robot_port = self.p3dx_tcp.port if (via_tcp and self.p3dx_tcp is not None) else self.p3dx.port
-        tolerance = SimLoopParams().goal_margin * self.scenario.goal.tolerance
+        tolerance = self.scenario.goal.tolerance
         return base.replace(lms={"port": self.lms.port, "baud": 500000},
                             gyro={"port": self.gyro.port}, robot={"port": robot_port,
                                                                    "ticks_per_m": self.p3dx.params.ticks_per_m},
@@ -331,6 +335,15 @@ class EmulatedRobot:
     def _scan_source(self):
         with self._lock:
             return self._scan
+
+    def _accel_source(self):
+        """What the VG700M's accelerometers read: gravity in its forward-right-down axes,
+        (0, 0, 1) g level (VGM §3.1), at the robot's true attitude; the robot's own
+        accelerations are left out (they are small at the P3-DX's 0.3 m/s², and zero at
+        the standstill the level start measures)."""
+        p = self.robot.true_pose
+        g_body = gravity_in_body(p.roll, p.pitch)  # REP-103 body axes, down = gravity
+        return R_FRD_TO_FLU.T @ g_body
 
     def _rates_source(self):
         """The mean body rate since the previous call (the gyro emulator's last packet).

@@ -100,10 +100,12 @@ class ScanSample:
 
 @dataclass(frozen=True)
 class RateSample:
-    """Body angular rates: ``t`` [s], ``rates`` (x, y, z) [rad/s]."""
+    """Body angular rates: ``t`` [s], ``rates`` (x, y, z) [rad/s]; ``gravity``: where the
+    unit's accelerometers say down is, in body axes (any unit; None if it sends none)."""
 
     t: float
     rates: Tuple[float, float, float]
+    gravity: Optional[Tuple[float, float, float]] = None
 
 
 @dataclass(frozen=True)
@@ -136,7 +138,11 @@ def rate_sample(sample: Any) -> Optional[RateSample]:
     w = np.asarray(sample.rates_radps, dtype=np.float64).reshape(3)
     if not (np.isfinite(t) and np.all(np.isfinite(w))):
         return None
-    return RateSample(t, (float(w[0]), float(w[1]), float(w[2])))
+    g = getattr(sample, "gravity_body", None)
+    if g is not None:
+        g = np.asarray(g, dtype=np.float64).reshape(3)
+        g = (float(g[0]), float(g[1]), float(g[2])) if np.all(np.isfinite(g)) else None
+    return RateSample(t, (float(w[0]), float(w[1]), float(w[2])), g)
 
 
 def encoder_sample(reading: Any) -> Optional[EncoderSample]:

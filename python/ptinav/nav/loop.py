@@ -27,8 +27,11 @@ Safety rules, checked every ≤ 10 ms:
 - the navigator's search exhausted (docs/search.md; the command says ``gave_up``): a
   plain stop, devices closed, exit status 1.
 
-The navigation frame is the robot's body frame at the task start (paper §7.2): the loop
-resets the cycle at pose 0 at its first instant, and the goal is given in that frame.
+Everything between the samples and the command is the :class:`ptinav.nav.Navigator`'s, the
+same object ``ptinav sim`` drives: the gyro calibration and the level start (roll and pitch
+from the accelerometers at standstill), the navigation frame, K-scan batching, the goal
+margin and the give-up rules (docs/navigator.md). The navigation frame is level, at the
+robot's position and heading at the task start, and the goal is given in it.
 """
 
 from __future__ import annotations
@@ -43,11 +46,12 @@ from typing import Any, Callable, Deque, List, Optional, Tuple
 
 import numpy as np
 
-from ptinav.core import NavigationCycle, NavigationParams, Pose
+from ptinav.core import NavigationParams, Pose
 from ptinav.nav.interfaces import (EncoderSample, RateSample, ScanSample, encoder_sample,
                                    rate_sample, scan_sample)
 from ptinav.nav.limits import CommandLimiter
 from ptinav.nav.metrics import RunMetrics
+from ptinav.nav.navigator import Navigator, TaskParams
 from ptinav.nav.params import LoopParams, RobotLimits, WatchdogParams
 from ptinav.nav.readers import DeviceReader, RateMeter
 from ptinav.nav.status import Status, StatusLine
@@ -144,7 +148,8 @@ class NavigationLoop:
     laser, gyro, base : Laser, Gyro, Base
         Opened devices (:mod:`ptinav.nav.interfaces`); :meth:`run` closes them at the end.
     goal_xy : (float, float)
-        Goal in the navigation frame (the body frame at the task start) [m].
+        Goal in the navigation frame (level, at the robot's position and heading at the
+        task start) [m].
     params : NavigationParams, optional
         Every algorithm parameter (defaults: ``NavigationParams()``).
     limits : RobotLimits
@@ -153,6 +158,8 @@ class NavigationLoop:
         Stream silences that stop the robot.
     loop : LoopParams
         Status rate, reconnect delay, read timeout, time limit.
+    task : TaskParams
+        Level start, gyro calibration, goal margin and give-up rules (the simulator's).
     cycle : object, optional
         Stand-in for :class:`ptinav.core.NavigationCycle` (``reset`` and ``run``), for
         tests; default: a new cycle with ``params``.
@@ -160,28 +167,35 @@ class NavigationLoop:
         Where the status goes (default: standard error at ``loop.status_rate_hz``).
     clock : callable
         ``time.monotonic`` or a stand-in [s]; must be the devices' clock.
+    recorder : object, optional
+        Records what the navigator gets (``ptinav run --bag``,
+        :class:`ptinav.ros.bag.RunRecorder`): ``gyro(samples)``, ``encoders(samples)``
+        and ``scans(samples)`` return the samples as recorded, and the navigator gets
+        those; ``start(t, pose, navigator)`` and ``command(t, v, omega)``.
     """
 
     def __init__(self, laser: Any, gyro: Any, base: Any, goal_xy, *,
                  params: Optional[NavigationParams] = None, limits: RobotLimits = RobotLimits(),
                  watchdog: WatchdogParams = WatchdogParams(), loop: LoopParams = LoopParams(),
-                 cycle: Any = None, status: Optional[StatusLine] = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 task: TaskParams = TaskParams(), cycle: Any = None, status: Optional[StatusLine] = None,
+                 clock: Callable[[], float] = time.monotonic, recorder: Any = None) -> None:
         gx, gy = (float(v) for v in goal_xy)
         if not (math.isfinite(gx) and math.isfinite(gy)):
             raise ValueError("goal_xy: must be two finite numbers [m]")
         for name, value, cls in (("limits", limits, RobotLimits), ("watchdog", watchdog, WatchdogParams),
-                                 ("loop", loop, LoopParams)):
+                                 ("loop", loop, LoopParams), ("task", task, TaskParams)):
             if not isinstance(value, cls):
                 raise ValueError(f"{name}: expected a {cls.__name__}")
         self.laser, self.gyro, self.base = laser, gyro, base
         self.goal_xy = (gx, gy)
-        self.params = params if params is not None else NavigationParams()
-        self.limits, self.watchdog, self.loop_params = limits, watchdog, loop
-        self.cycle = cycle if cycle is not None else NavigationCycle(self.params)
+        self.navigator = Navigator(params if params is not None else NavigationParams(), task, cycle=cycle)
+        self.params = self.navigator.params
+        self.cycle = self.navigator.cycle
+        self.limits, self.watchdog, self.loop_params, self.task = limits, watchdog, loop, task
         self.status = status if status is not None else StatusLine(loop.status_rate_hz)
         self._clock = clock
-        k = int(self.params.scans_per_cycle)
+        self.recorder = recorder
+        k = self.navigator.k_scans
         self.scans_per_cycle = k
         self.nominal_period_s = k / loop.nominal_scan_rate_hz
         self.limiter = CommandLimiter(limits, max_dt_s=self.nominal_period_s)
@@ -224,7 +238,6 @@ class NavigationLoop:
         self._finished: Optional[str] = None
         self.lost: Optional[dict] = None
         self._send_ok = True  # whether the last command reached the base
-        self.gyro_bias = np.zeros(3)  # subtracted from every gyro sample [rad/s]
         self.gyro_calibration: dict = {}
         self._t_calibration: Optional[float] = None
 
@@ -249,10 +262,18 @@ class NavigationLoop:
         self._wake.set()
 
     # -- the loop --------------------------------------------------------------------
+    @property
+    def gyro_bias(self) -> np.ndarray:
+        """The calibrated gyro bias, subtracted from every sample [rad/s]."""
+        return self.navigator.calibration.bias_radps
+
     def start(self, now: float) -> None:
-        """Start the task at time ``now`` [s]: the navigation frame is the body frame now."""
+        """Start the task at time ``now`` [s]: the navigation frame is level (or the body
+        frame, ``TaskParams.level_start``), at the robot's position and heading now."""
         self.t_start = float(now)
-        self.cycle.reset(Pose(), self.t_start, self.goal_xy)
+        self.pose = self.navigator.start(self.t_start, self.goal_xy)
+        if self.recorder is not None:
+            self.recorder.start(self.t_start, self.pose, self.navigator)
         for s in STREAMS:
             self._last[s] = self._heard[s] = self.t_start
         self._send_stop(self.t_start)
@@ -283,6 +304,7 @@ class NavigationLoop:
                 self._send_stop(self._clock(), emergency=True)
             self._faulted = faults
             self._batch.clear()
+            self.navigator.drop_batch()
         elif self._faulted:
             self._faulted = frozenset()
             self.resumes += 1
@@ -329,11 +351,12 @@ class NavigationLoop:
         return self.result(reason)
 
     def calibrate_gyro(self) -> None:
-        """Stand still for ``LoopParams.gyro_calibration_s`` and take the mean gyro rate as
-        the bias (the readers must be running). Samples of that time are used up; scans
+        """Stand still for ``TaskParams.gyro_calibration_s``; the mean gyro rate is the
+        bias and the mean acceleration gives roll and pitch (the readers must be running;
+        :meth:`ptinav.nav.Navigator.calibrate`). Samples of that time are used up; scans
         are dropped. The estimate is not used if the encoders show motion (more than 1 mm
         of either wheel) or no gyro sample came; a stop request ends the wait early."""
-        duration = self.loop_params.gyro_calibration_s
+        duration = self.task.gyro_calibration_s
         if duration <= 0.0:
             return
         t0 = self._clock()
@@ -341,17 +364,23 @@ class NavigationLoop:
         self._send_stop(t0)
         for s in STREAMS:
             self._heard[s] = t0
-        rates, travel = [], np.zeros(2)
+        rates, gravity, travel = [], [], np.zeros(2)
         while self._stop_reason is None:
             now = self._clock()
             while self._gyro_in:
                 g = self._gyro_in.popleft()
                 if g.t > t0:
+                    if self.recorder is not None:
+                        g, = self.recorder.gyro([g])
                     rates.append(g.rates)
+                    if g.gravity is not None:
+                        gravity.append(g.gravity)
                     self._heard["gyro"] = max(self._heard["gyro"], g.t)
             while self._enc_in:
                 e = self._enc_in.popleft()
                 if e.t > t0:
+                    if self.recorder is not None:
+                        self.recorder.encoders([e])
                     travel += np.abs((e.d_left_m, e.d_right_m))
                     self._heard["encoder"] = max(self._heard["encoder"], e.t)
             while self._scans_in:
@@ -368,12 +397,10 @@ class NavigationLoop:
             self._wake.wait(WAKE_PERIOD_S)
             self._wake.clear()
         moved = bool(np.any(travel > 1e-3))
-        used = bool(rates) and not moved
-        bias = np.mean(np.asarray(rates), axis=0) if used else np.zeros(3)
-        self.gyro_bias = bias
-        self.gyro_calibration = {"duration_s": self._clock() - t0, "samples": len(rates),
-                                 "robot_moved": moved, "used": used,
-                                 "bias_radps": [float(b) for b in bias]}
+        cal = self.navigator.calibrate(rates, gravity if gravity else None, moved=moved,
+                                       duration_s=self._clock() - t0)
+        self.gyro_calibration = cal.summary()
+        used = cal.used
         if not used:
             self.last_error = ("gyro calibration: " + ("the robot moved" if moved else "no gyro sample")
                                + "; the bias is taken as 0")
@@ -491,22 +518,21 @@ class NavigationLoop:
     def _run_cycle(self, scans: List[ScanSample]) -> Optional[str]:
         """One navigation cycle; returns how the task ended (``"reached"``, ``"gave_up"``)
         or None while it goes on."""
-        times = np.array([s.t for s in scans])
-        ranges = np.stack([s.ranges_m for s in scans])
-        refl = np.stack([s.reflectivity for s in scans])
-        valid = np.stack([s.valid for s in scans])
+        nav = self.navigator
         gyro, enc = self._gyro, self._enc
         self._gyro, self._enc = [], []
-        kwargs = {}
+        if self.recorder is not None:  # the navigator gets what was recorded
+            gyro, enc, scans = self.recorder.gyro(gyro), self.recorder.encoders(enc), self.recorder.scans(scans)
+        nav.drop_batch()
+        for s in scans:
+            nav.add_scan(s.t, s.ranges_m, s.reflectivity, s.valid)
         if gyro:
-            kwargs["gyro_t"] = np.array([g.t for g in gyro])
-            kwargs["gyro_rates"] = np.array([g.rates for g in gyro]) - self.gyro_bias
+            nav.add_gyro(np.array([g.t for g in gyro]), np.array([g.rates for g in gyro]))
         if enc:
-            kwargs["encoder_t"] = np.array([e.t for e in enc])
-            kwargs["encoder_lr"] = np.array([(e.d_left_m, e.d_right_m) for e in enc])
+            nav.add_encoders([e.t for e in enc], [(e.d_left_m, e.d_right_m) for e in enc])
         t0 = time.perf_counter()
         try:
-            command, diag = self.cycle.run(times, ranges, refl, valid, **kwargs)
+            decision = nav.step()
         except ValueError as exc:  # inconsistent input: skip the cycle, stand still
             self.cycle_errors += 1
             self.last_error = f"cycle: {exc}"
@@ -514,11 +540,16 @@ class NavigationLoop:
             self.metrics.break_stretch()
             return None
         compute = time.perf_counter() - t0
+        command, diag = decision.command, decision.diagnostics
+        if self.recorder is not None:
+            self.recorder.command(scans[-1].arrived, float(command.v_mps), float(command.omega_radps))
         self.cycles += 1
         self._last_cycle_s = compute
         self.pose = diag.pose
         self.distance_to_goal_m = float(command.distance_to_goal_m)
-        if command.reached or command.gave_up:
+        if decision.ended:
+            self.events.append({"t": self._clock() - self.t_start, "event": decision.ended,
+                                "streams": [], "why": decision.reason})
             self._send_stop(self._clock())
             t_write = self._clock()
             v, w = 0.0, 0.0
@@ -531,7 +562,7 @@ class NavigationLoop:
         self._last_latency_s = t_write - arrived
         self.metrics.add_cycle(t_write - self.t_start, diag.pose, v, w, float(command.heading_rad),
                                arrived, t_write, compute)
-        return "reached" if command.reached else ("gave_up" if command.gave_up else None)
+        return decision.ended
 
     def _send(self, v: float, w: float, emergency: bool = False) -> bool:
         estop = getattr(self.base, "emergency_stop", None) if emergency else None
@@ -584,6 +615,8 @@ class NavigationLoop:
             # a command that did not reach the base: what it does is unknown
             v=self.last_command[0] if self._send_ok else math.nan,
             omega=self.last_command[1] if self._send_ok else math.nan,
+            roll=self.pose.roll if self.t_start is not None else math.nan,
+            pitch=self.pose.pitch if self.t_start is not None else math.nan,
             faults={"scan": self.trips["scan"], "gyro": self.trips["gyro"],
                     "encoder": self.trips["encoder"], "crc": link.get("crc_errors", 0),
                     "reconnects": sum(r.reconnects for r in self.readers)})

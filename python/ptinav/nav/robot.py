@@ -67,12 +67,13 @@ def _close_quietly(dev) -> None:
 
 
 def run_on_robot(cfg, goal_xy: Tuple[float, float], out_dir: Optional[Path] = None,
-                 status: Optional[StatusLine] = None, live=None) -> LoopResult:
+                 status: Optional[StatusLine] = None, live=None, recorder=None) -> LoopResult:
     """Open the devices of ``cfg``, drive to ``goal_xy`` (navigation frame) [m], write
     ``run_metrics.json`` and ``trajectory.csv`` into ``out_dir`` if given.
 
     ``live`` (a :class:`ptinav.viz.live.RobotLiveTap`, optional) observes the cycle and
-    the base for the live view; it changes nothing the loop does.
+    the base for the live view; it changes nothing the loop does. ``recorder`` (a
+    :class:`ptinav.ros.bag.RunRecorder`, optional) records what the navigator gets.
 
     Raises
     ------
@@ -84,11 +85,14 @@ def run_on_robot(cfg, goal_xy: Tuple[float, float], out_dir: Optional[Path] = No
         cycle = None
         if live is not None:  # live view (ptinav.viz.live): observers around the cycle and the base
             from ptinav.core import NavigationCycle
+            from ptinav.nav.navigator import with_goal_margin
 
-            cycle, robot = live.wrap_cycle(NavigationCycle(cfg.navigation_params())), live.wrap_base(robot)
+            cycle = live.wrap_cycle(NavigationCycle(with_goal_margin(cfg.navigation_params(), cfg.task_params())))
+            robot = live.wrap_base(robot)
         loop = NavigationLoop(laser, gyro, robot, goal_xy, params=cfg.navigation_params(),
                               limits=cfg.robot_limits(), watchdog=cfg.watchdog_params(),
-                              loop=cfg.loop_params(), status=status, cycle=cycle)
+                              loop=cfg.loop_params(), task=cfg.task_params(), status=status, cycle=cycle,
+                              recorder=recorder)
         result = loop.run()  # closes the devices (motors stopped first)
     if out_dir is not None:
         result.metrics.write(out_dir, extra=result.summary(loop.goal_xy))

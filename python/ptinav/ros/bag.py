@@ -68,10 +68,10 @@ def _rebuild(default, data):
 
 # --- recording ---------------------------------------------------------------------------
 
-class SimRecorder:
-    """The ``tap`` of :func:`ptinav.sim.run.run_simulation`: writes each sample as its
-    message and returns it decoded from the bytes written, which is what the navigator
-    then gets (so a replay reproduces the run bit for bit).
+class _BagWriter:
+    """A rosbag2 MCAP being written: each sample goes in as its message and comes back
+    decoded from the bytes written, which is what the navigator then gets (so a replay
+    reproduces the run bit for bit). :class:`SimRecorder` and :class:`RunRecorder` feed it.
 
     Parameters
     ----------
@@ -135,6 +135,38 @@ class SimRecorder:
             ds.append((tr.d_left_m, tr.d_right_m))
         return np.array(ts, dtype=float), np.array(ds, dtype=float).reshape(-1, 2)
 
+    def command(self, t, v, omega) -> None:
+        self._write("cmd_vel", codec.encode_twist(v, omega), codec.seconds_to_ns(t))
+
+    def close(self) -> None:
+        if not self.closed:
+            self._writer.close()
+            self.closed = True
+
+    def start(self, t: float, pose, navigator) -> None:
+        """The task starts at ``t`` [s] at ``pose`` (navigation frame): the goal is written
+        (odom frame) and what a replay needs goes into the bag's metadata."""
+        ns = codec.seconds_to_ns(t)
+        goal_xy, gyro_bias = navigator.goal_n, navigator.calibration.bias_radps
+        # the navigation frame starts at the robot, heading as it heads: in the odometry's
+        # frame that is its pose now (the origin, after the standstill)
+        x0, y0, _, yaw0 = self._travel.pose if self._travel.pose is not None else (0.0, 0.0, 0.0, 0.0)
+        gx, gy = goal_xy
+        c, s = math.cos(yaw0), math.sin(yaw0)
+        self._write("goal", codec.encode_goal(ns, x0 + c * gx - s * gy, y0 + s * gx + c * gy, self.odom_frame), ns)
+        start = {"t_ns": ns, "log_ns": self._last_log, "t": repr(float(t)),
+                 "pose": [repr(float(v)) for v in (pose.x, pose.y, pose.z, pose.roll, pose.pitch, pose.yaw)],
+                 "goal": [repr(float(v)) for v in goal_xy],
+                 "gyro_bias": [repr(float(v)) for v in np.asarray(gyro_bias).reshape(3)]}
+        self._writer.set_custom_data("ptinav.start", json.dumps(start))
+        # what the cycle runs with (the goal margin applied) and the task's rules
+        self._writer.set_custom_data("ptinav.params", params_to_json(navigator.params))
+        self._writer.set_custom_data("ptinav.task", params_to_json(navigator.task))
+
+
+class SimRecorder(_BagWriter):
+    """The ``tap`` of :func:`ptinav.sim.run.run_simulation` (``ptinav sim --bag``)."""
+
     # -- the tap --------------------------------------------------------------------------
     def calibration(self, step) -> np.ndarray:
         """A standstill step before the task: its gyro and encoder samples; returns the
@@ -159,29 +191,67 @@ class SimRecorder:
         s = codec.decode_scan(codec.deserialize(data, codec.LASER_SCAN), self.layout)
         return s.t_scan, s.ranges_m, s.reflectivity, s.valid, gt, gw, et, el
 
-    def start(self, t, pose, goal_xy, gyro_bias, params) -> None:
-        """The task starts at ``t``: the goal is written (odom frame) and the start kept."""
-        ns = codec.seconds_to_ns(t)
-        # the navigation frame starts at the robot, heading as it heads: in the odometry's
-        # frame that is its pose now (the origin, after the standstill)
-        x0, y0, _, yaw0 = self._travel.pose if self._travel.pose is not None else (0.0, 0.0, 0.0, 0.0)
-        gx, gy = goal_xy
-        c, s = math.cos(yaw0), math.sin(yaw0)
-        self._write("goal", codec.encode_goal(ns, x0 + c * gx - s * gy, y0 + s * gx + c * gy, self.odom_frame), ns)
-        start = {"t_ns": ns, "log_ns": self._last_log, "t": repr(float(t)),
-                 "pose": [repr(float(v)) for v in (pose.x, pose.y, pose.z, pose.roll, pose.pitch, pose.yaw)],
-                 "goal": [repr(float(v)) for v in goal_xy],
-                 "gyro_bias": [repr(float(v)) for v in np.asarray(gyro_bias).reshape(3)]}
-        self._writer.set_custom_data("ptinav.start", json.dumps(start))
-        self._writer.set_custom_data("ptinav.params", params_to_json(params))
 
-    def command(self, t, v, omega) -> None:
-        self._write("cmd_vel", codec.encode_twist(v, omega), codec.seconds_to_ns(t))
+class RunRecorder(_BagWriter):
+    """What ``ptinav run --bag`` hands the navigator (:class:`ptinav.nav.NavigationLoop`'s
+    ``recorder``): the samples as the drivers dated them, written when the loop hands
+    them over (each cycle's gyro and encoder samples, then its K scans, then the
+    navigator's command), so that reading in log-time order groups them as the loop did.
+    The gyro's gravity goes into the Imu's linear acceleration.
 
-    def close(self) -> None:
-        if not self.closed:
-            self._writer.close()
-            self.closed = True
+    Parameters
+    ----------
+    path : path
+        The bag directory to create (must not exist).
+    scan_layout : ScanLayout
+        The navigator's scan layout.
+    track_m : float
+        Wheel track of the base (its wheel odometry in the bag).
+    beam_interval_s : float
+        Time between two beams of a scan [s] (the LMS 200 at 1°: 1/(360 · 75) s).
+    """
+
+    def __init__(self, path, scan_layout, track_m: float, beam_interval_s: float,
+                 frames=("odom", "base_link", "laser")) -> None:
+        super().__init__(path, scan_layout, track_m, frames)
+        self.beam_interval_s = float(beam_interval_s)
+
+    def gyro(self, samples) -> list:
+        """Gyro samples (:class:`ptinav.nav.interfaces.RateSample`) as recorded."""
+        from ptinav.nav.interfaces import RateSample
+
+        out = []
+        for g in samples:
+            ns = codec.seconds_to_ns(g.t)
+            msg = codec.encode_imu(ns, g.rates, self.base_frame, gravity=g.gravity)
+            r = codec.decode_imu(codec.deserialize(self._write("imu", msg, ns), codec.IMU))
+            out.append(RateSample(r.t_monotonic, r.rates_radps, r.gravity_body))
+        return out
+
+    def encoders(self, samples) -> list:
+        """Encoder samples (:class:`ptinav.nav.interfaces.EncoderSample`) as recorded."""
+        from ptinav.nav.interfaces import EncoderSample
+
+        t, d = self._odom([e.t for e in samples], [(e.d_left_m, e.d_right_m) for e in samples])
+        return [EncoderSample(float(ti), float(dl), float(dr)) for ti, (dl, dr) in zip(t.tolist(), d.tolist())]
+
+    def scans(self, samples) -> list:
+        """Scans (:class:`ptinav.nav.interfaces.ScanSample`, dated at their middle beam)
+        as recorded: stamped at their first beam, logged when they arrived."""
+        from ptinav.nav.interfaces import ScanSample
+
+        out = []
+        half = 0.5 * (self.layout.beams - 1) * self.beam_interval_s
+        sweep = (self.layout.beams - 1) * self.beam_interval_s
+        for sc in samples:
+            ns = codec.seconds_to_ns(sc.t - half)
+            msg = codec.encode_scan(ns, sc.ranges_m, sc.reflectivity, sc.valid, self.layout,
+                                    time_increment_s=self.beam_interval_s, scan_time_s=sweep,
+                                    frame_id=self.laser_frame)
+            data = self._write("scan", msg, codec.seconds_to_ns(sc.arrived))
+            d = codec.decode_scan(codec.deserialize(data, codec.LASER_SCAN), self.layout)
+            out.append(ScanSample(d.t_scan, d.ranges_m, d.reflectivity, d.valid, sc.t_arrival))
+        return out
 
 
 # --- reading ----------------------------------------------------------------------------

@@ -214,32 +214,53 @@ def encode_scan(ns: int, ranges, reflectivity, valid, layout, *, time_increment_
 
 # --- IMU --------------------------------------------------------------------------------
 
+#: Standard gravity [m/s²] (the Imu's linear acceleration unit; the VG700M reports g).
+STANDARD_GRAVITY = 9.80665
+
+
 @dataclass(frozen=True)
 class RosRates:
     """A decoded Imu's body rates, as a :class:`ptinav.nav.interfaces.Gyro` reading:
-    ``t_monotonic`` (the stamp) [s] and ``rates_radps`` (x, y, z) [rad/s]."""
+    ``t_monotonic`` (the stamp) [s], ``rates_radps`` (x, y, z) [rad/s] and
+    ``gravity_body``, the direction of gravity in body axes [g] when the message carries a
+    linear acceleration (None when it is marked unknown)."""
 
     t_monotonic: float
     rates_radps: Tuple[float, float, float]
     stamp_ns: int
+    gravity_body: Optional[Tuple[float, float, float]] = None
 
 
 def decode_imu(msg) -> RosRates:
-    """The angular velocity of an Imu (its frame is taken as base_link's axes)."""
+    """The angular velocity of an Imu (its frame is taken as base_link's axes) and, unless
+    its covariance marks it unknown (element 0 = −1, sensor_msgs/Imu), the linear
+    acceleration as gravity: an accelerometer at rest measures the specific force, +1 g
+    up, so gravity is its negative."""
     w = msg.angular_velocity
     ns = stamp_ns(msg.header)
-    return RosRates(ns_to_seconds(ns), (float(w.x), float(w.y), float(w.z)), ns)
+    gravity = None
+    cov = msg.linear_acceleration_covariance
+    if len(cov) and float(cov[0]) != -1.0:
+        a = msg.linear_acceleration
+        gravity = (-float(a.x) / STANDARD_GRAVITY, -float(a.y) / STANDARD_GRAVITY, -float(a.z) / STANDARD_GRAVITY)
+    return RosRates(ns_to_seconds(ns), (float(w.x), float(w.y), float(w.z)), ns, gravity)
 
 
-def encode_imu(ns: int, rates, frame_id: str = "base_link"):
-    """An Imu with the angular velocity ``rates`` [rad/s] only (orientation and linear
-    acceleration marked unknown: covariance[0] = −1)."""
+def encode_imu(ns: int, rates, frame_id: str = "base_link", gravity=None):
+    """An Imu with the angular velocity ``rates`` [rad/s] and, if given, the linear
+    acceleration of a unit at rest that feels ``gravity`` (body axes [g]: the specific
+    force −gravity · g₀ [m/s²]); the orientation, and the acceleration when not given,
+    are marked unknown (covariance[0] = −1)."""
     wx, wy, wz = (float(v) for v in rates)
+    if gravity is None:
+        acc, acc_cov = Vector3(x=0.0, y=0.0, z=0.0), _NO_ORIENTATION.copy()
+    else:
+        gx, gy, gz = (-float(v) * STANDARD_GRAVITY for v in gravity)
+        acc, acc_cov = Vector3(x=gx, y=gy, z=gz), _COV9.copy()
     return Imu(header=header(ns, frame_id), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
                orientation_covariance=_NO_ORIENTATION.copy(),
                angular_velocity=Vector3(x=wx, y=wy, z=wz), angular_velocity_covariance=_COV9.copy(),
-               linear_acceleration=Vector3(x=0.0, y=0.0, z=0.0),
-               linear_acceleration_covariance=_NO_ORIENTATION.copy())
+               linear_acceleration=acc, linear_acceleration_covariance=acc_cov)
 
 
 # --- odometry ---------------------------------------------------------------------------

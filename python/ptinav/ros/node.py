@@ -39,6 +39,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ptinav.core import NavigationCycle
 from ptinav.nav.loop import LoopResult, NavigationLoop
+from ptinav.nav.navigator import with_goal_margin
 from ptinav.nav.status import StatusLine
 from ptinav.ros import codec, grids
 from ptinav.ros.devices import RosBase, RosImu, RosLaser
@@ -251,10 +252,12 @@ class PtinavNode:
                 if not self._goal_event.is_set():
                     continue
                 self._goal_event.clear()
-                cycle = _TaskCycle(NavigationCycle(self.nav_params), self)
+                task = cfg.task_params()
+                cycle = _TaskCycle(NavigationCycle(with_goal_margin(self.nav_params, task)), self)
                 loop = NavigationLoop(self.laser, self.gyro, self.base, (0.0, 0.0), params=self.nav_params,
                                       limits=cfg.robot_limits(), watchdog=cfg.watchdog_params(),
-                                      loop=cfg.loop_params(), status=self.status, cycle=cycle, clock=self.now)
+                                      loop=cfg.loop_params(), task=task, status=self.status, cycle=cycle,
+                                      clock=self.now)
                 for dev in (self.laser, self.gyro, self.base):
                     dev.open()
                 self.loop = loop

@@ -9,7 +9,7 @@
           cmd_vel_stamped: true
         steering:                 # every table of the robot TOML, same names and checks
           max_speed_mps: 0.4
-        loop:
+        task:
           gyro_calibration_s: 5.0
 
 Everything but ``use_sim_time`` and the ``ros`` table is a table of the robot

@@ -22,13 +22,14 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
 from ptinav.core import NavigationCycle, NavigationParams, Pose
+from ptinav.nav.navigator import Navigator, TaskParams
 from ptinav.ros import codec
 from ptinav.ros.bag import BagError, params_from_json, read_bag
 
@@ -52,6 +53,7 @@ class ReplayResult:
     counts: Dict[str, int] = field(default_factory=dict)
     goal_xy: Tuple[float, float] = (math.nan, math.nan)
     from_ptinav: bool = False
+    navigator: Optional[Navigator] = None
 
     @property
     def reproduces_recording(self) -> bool:
@@ -79,25 +81,33 @@ def replay(path, *, params: Optional[NavigationParams] = None, goal_xy: Optional
             have = ", ".join(f"{t} [{m}]" for t, (m, _) in sorted(bag.topics.items())) or "none"
             raise BagError(f"{path}: no {', '.join(missing)} topic; the bag has: {have}")
         start = None
+        task = TaskParams()
         if "ptinav.start" in bag.custom_data:
             start = json.loads(bag.custom_data["ptinav.start"])
             res.from_ptinav = True
             if params is None and "ptinav.params" in bag.custom_data:
                 params = params_from_json(bag.custom_data["ptinav.params"])
+            if "ptinav.task" in bag.custom_data:
+                task = params_from_json(bag.custom_data["ptinav.task"], TaskParams)
+            # the recorded parameters are the cycle's, its goal margin already applied
+            task = replace(task, goal_margin=1.0)
         params = params if params is not None else NavigationParams()
-        _run(bag, names, params, start, goal_xy, res, on_scans)
+        try:
+            navigator = Navigator(params, task)
+        except (TypeError, ValueError) as exc:
+            raise BagError(f"{path}: the recorded parameters are refused: {exc}") from None
+        _run(bag, names, navigator, start, goal_xy, res, on_scans)
     return res
 
 
-def _run(bag, names, params, start, goal_xy, res, on_scans) -> None:
-    layout, k = params.scan, int(params.scans_per_cycle)
-    cycle = NavigationCycle(params)
-    res.cycle = cycle
+def _run(bag, names, nav: Navigator, start, goal_xy, res, on_scans) -> None:
+    layout = nav.params.scan
+    res.cycle = nav.cycle
+    res.navigator = nav
     travel = codec.OdometryTravel()
     counts = {"scan": 0, "imu": 0, "odom": 0, "rejected_scans": 0}
     res.counts = counts
     roles = {v: r for r, v in names.items()}
-    bias = np.zeros(3)
     started = False
     pending_goal = None
     if start is not None:
@@ -107,12 +117,11 @@ def _run(bag, names, params, start, goal_xy, res, on_scans) -> None:
         goal = tuple(float(v) for v in start["goal"])
         if goal_xy is not None:
             goal = tuple(goal_xy)
-        bias = np.array([float(v) for v in start["gyro_bias"]])
-    scans: list = []
-    gyro_t: list = []
-    gyro_w: list = []
-    enc_t: list = []
-    enc_lr: list = []
+        nav.calibration.bias_radps = np.array([float(v) for v in start["gyro_bias"]])
+
+    def observe(times, ranges, refl, valid, cycle, _frame):  # the frame is n itself
+        on_scans(times, ranges, refl, valid, cycle, None)
+
     for topic, log_ns, msg in bag.messages(set(names.values())):
         role = roles.get(topic)
         if role == "cmd_vel":
@@ -126,21 +135,19 @@ def _run(bag, names, params, start, goal_xy, res, on_scans) -> None:
             if start is not None:
                 if log_ns <= log_start:
                     continue
-                cycle.reset(pose, t0, goal)
+                nav.start_in_nav(t0, pose, goal)
             else:
                 t0 = codec.ns_to_seconds(codec.stamp_ns(msg.header)) - 1e-6
                 goal = _generic_goal(goal_xy, pending_goal, travel)
-                cycle.reset(Pose(), t0, goal)
+                nav.start_in_nav(t0, Pose(), goal)
             res.goal_xy = (float(goal[0]), float(goal[1]))
             started = True
         if role == "imu":
             r = codec.decode_imu(msg)
-            gyro_t.append(r.t_monotonic)
-            gyro_w.append(r.rates_radps)
+            nav.add_gyro(np.array([r.t_monotonic]), np.array([r.rates_radps], dtype=float))
             counts["imu"] += 1
         elif role == "odom":
-            enc_t.append(tr.t_monotonic)
-            enc_lr.append((tr.d_left_m, tr.d_right_m))
+            nav.add_encoders([tr.t_monotonic], [(tr.d_left_m, tr.d_right_m)])
             counts["odom"] += 1
         elif role == "scan":
             try:
@@ -149,32 +156,18 @@ def _run(bag, names, params, start, goal_xy, res, on_scans) -> None:
                 counts["rejected_scans"] += 1
                 continue
             counts["scan"] += 1
-            scans.append(s)
-            if len(scans) < k:
+            nav.add_scan(s.t_scan, s.ranges_m, s.reflectivity, s.valid)
+            if not nav.ready:
                 continue
-            times = np.array([s.t_scan for s in scans])
-            ranges = np.stack([s.ranges_m for s in scans])
-            refl = np.stack([s.reflectivity for s in scans])
-            valid = np.stack([s.valid for s in scans])
-            kwargs = {"gyro_t": np.array(gyro_t, dtype=float),
-                      "gyro_rates": np.array(gyro_w, dtype=float).reshape(-1, 3) - bias}
-            if enc_t:
-                kwargs["encoder_t"] = np.array(enc_t, dtype=float)
-                kwargs["encoder_lr"] = np.array(enc_lr, dtype=float)
-            scans, gyro_t, gyro_w, enc_t, enc_lr = [], [], [], [], []
-            command, diag = cycle.run(times, ranges, refl, valid, **kwargs)
-            if on_scans is not None:
-                on_scans(times, ranges, refl, valid, cycle, None)
+            decision = nav.step(observe if on_scans is not None else None)
+            command, diag = decision.command, decision.diagnostics
             v, w = command.v_mps, command.omega_radps
             res.commands.append((v, w))
             p = diag.pose
             res.rows.append((float(diag.t), p.x, p.y, p.z, p.roll, p.pitch, p.yaw, v, w, command.heading_rad))
             res.histograms.append(np.asarray(diag.histogram, dtype=float))
-            if command.reached:
-                res.reason = "reached"
-                break
-            if command.gave_up:
-                res.reason = "gave_up"
+            if decision.ended is not None:
+                res.reason = decision.ended
                 break
     if not started:
         raise BagError("the bag has no message of the scan, imu or odom topics after the task's start")

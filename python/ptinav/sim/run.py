@@ -17,63 +17,13 @@ from typing import Callable, Optional
 import numpy as np
 
 from ptinav.core import NavigationCycle, NavigationParams, Pose
+from ptinav.nav.navigator import Navigator, TaskParams
 from ptinav.sim.lidar import Lms200Model
-from ptinav.sim.robot import NavFrame, P3dxModel
+from ptinav.sim.robot import P3dxModel
 from ptinav.sim.scenario import Scenario
 from ptinav.sim.terrain import Terrain
 
 TRAJECTORY_COLUMNS = ("t", "x", "y", "z", "roll", "pitch", "yaw", "v", "omega", "heading_cmd")
-
-
-@dataclass(frozen=True)
-class LoopParams:
-    """How the simulated task is run and judged (docs/simulator.md).
-
-    Attributes
-    ----------
-    goal_margin : float
-        The navigator stops at ``goal_margin · tolerance`` of its *estimated* goal, so that
-        dead-reckoning drift of a few centimetres still leaves the true pose within the
-        scenario's tolerance (0.7).
-    give_up_s : float
-        The robot gives up (stops, run failed) when its best distance to the goal has not
-        improved by ``progress_m`` for this long [s] (60). With the navigator's own search
-        on (``NavigationParams.search.enabled``, docs/search.md) the search decides when
-        to give up instead, and this rule does not apply.
-    progress_m : float
-        Improvement that counts as progress [m] (0.5).
-    blocked_give_up_s : float
-        The robot also gives up after this long with no free sector at all [s] (20).
-    level_start : bool
-        The navigator starts with the robot's roll and pitch at the start, in a level frame
-        n (z up, the start's position and heading), as a vertical gyro or an inclinometer
-        at standstill would give them (True). Slopes are then measured against gravity, not
-        against the attitude the robot happened to start with. False: n is the body frame
-        at the start (paper §7.2 to the letter).
-    gyro_calibration_s : float
-        Before the task the robot stands still this long [s] and the mean gyro rate is
-        taken as the gyro's bias, subtracted from every sample the navigator gets (5; 0:
-        none). The angle random walk limits the estimate to about ARW/√T.
-    """
-
-    goal_margin: float = 0.7
-    give_up_s: float = 60.0
-    progress_m: float = 0.5
-    blocked_give_up_s: float = 20.0
-    level_start: bool = True
-    gyro_calibration_s: float = 5.0
-
-    def __post_init__(self) -> None:
-        if not 0.0 < self.goal_margin <= 1.0:
-            raise ValueError("LoopParams.goal_margin: must lie in (0, 1]")
-        for name in ("give_up_s", "progress_m", "blocked_give_up_s"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0.0):
-                raise ValueError(f"LoopParams.{name}: must be a finite number > 0")
-        if not isinstance(self.level_start, bool):
-            raise ValueError("LoopParams.level_start: must be true or false")
-        if not (math.isfinite(self.gyro_calibration_s) and 0.0 <= self.gyro_calibration_s <= 600.0):
-            raise ValueError("LoopParams.gyro_calibration_s: must lie in [0, 600]")
 
 
 @dataclass
@@ -168,17 +118,14 @@ class SimResult:
         return np.array(rows, dtype=float).reshape(-1, len(TRAJECTORY_COLUMNS))
 
 
-def navigation_params_for(scenario: Scenario, ti_mode: str, base: Optional[NavigationParams],
-                          loop: LoopParams) -> NavigationParams:
-    """The navigator's parameters for a scenario: ``base`` (default: ``NavigationParams()``)
-    with the steering's goal tolerance set from the scenario's and the TI mode chosen."""
-    base = base or NavigationParams()
-    steering = replace(base.steering, goal_tolerance_m=loop.goal_margin * scenario.goal.tolerance)
-    return replace(base, ti_mode=ti_mode, steering=steering)
+def navigation_params_for(ti_mode: str, base: Optional[NavigationParams]) -> NavigationParams:
+    """The navigator's parameters for a run: ``base`` (default: ``NavigationParams()``)
+    with the TI mode chosen. The goal tolerance is the scenario's (:class:`Navigator`)."""
+    return replace(base or NavigationParams(), ti_mode=ti_mode)
 
 
 def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional[int] = None,
-                   params: Optional[NavigationParams] = None, loop: LoopParams = LoopParams(),
+                   params: Optional[NavigationParams] = None, task: TaskParams = TaskParams(),
                    on_cycle: Optional[Callable[[CycleRecord], None]] = None,
                    keep_records: bool = True,
                    on_scans: Optional[Callable[..., None]] = None, tap=None) -> SimResult:
@@ -195,8 +142,8 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
         ``world.seed``); default: the scenario's seed.
     params : NavigationParams, optional
         Navigator parameters (default: ``NavigationParams()``).
-    loop : LoopParams
-        Goal margin and give-up rules.
+    task : TaskParams
+        Goal margin, level start, gyro calibration and give-up rules.
     on_cycle : callable, optional
         Called with every :class:`CycleRecord` (progress bars, live views).
     keep_records : bool
@@ -210,7 +157,7 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     tap : object, optional
         Recorder of the sensor streams and commands (``ptinav sim --bag``,
         :class:`ptinav.ros.bag.SimRecorder`): ``calibration(step)``, ``sensors(t0, step,
-        scan, t_mid, enc_t, enc_inc)``, ``start(t, pose, goal, gyro_bias, params)`` and
+        scan, t_mid, enc_t, enc_inc)``, ``start(t, pose, navigator)`` and
         ``command(t, v, omega)``. ``calibration`` and ``sensors`` return the samples as
         recorded, and the navigator gets those, so that a replay of the recording
         (``ptinav replay``) gives the same commands bit for bit.
@@ -219,53 +166,41 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     seeds = np.random.SeedSequence(seed).spawn(2)
     terrain = Terrain.from_scenario(scenario)
     robot = P3dxModel.from_scenario(terrain, scenario, seed=np.random.default_rng(seeds[0]))
-    nav_params = navigation_params_for(scenario, ti_mode, params, loop)
+    nav = Navigator(navigation_params_for(ti_mode, params), task, goal_tolerance_m=scenario.goal.tolerance)
+    nav_params = nav.params
     # Only the beams the navigator uses are cast (the others read "no echo").
     lidar = Lms200Model(terrain, params=scenario.lidar_params(), seed=np.random.default_rng(seeds[1]),
                         cast_beams=(nav_params.scan.first_used_beam, nav_params.scan.last_used_beam))
-    cycle = NavigationCycle(nav_params)
     dt = lidar.params.scan_period_s
 
-    # Gyro bias at standstill, before the task (LoopParams.gyro_calibration_s).
-    gyro_bias = np.zeros(3)
-    if loop.gyro_calibration_s > 0.0:
-        steps = (robot.step(0.0, 0.0, dt) for _ in range(math.ceil(loop.gyro_calibration_s / dt)))
+    # Standstill before the task (TaskParams.gyro_calibration_s): the gyro's bias. Its
+    # roll and pitch are the true ones, as an ideal inclinometer would give them.
+    if task.gyro_calibration_s > 0.0:
+        steps = (robot.step(0.0, 0.0, dt) for _ in range(math.ceil(task.gyro_calibration_s / dt)))
         rates = [st.gyro.rates if tap is None else tap.calibration(st) for st in steps]
-        rates = np.concatenate(rates)
-        if rates.shape[0]:
-            gyro_bias = rates.mean(axis=0)
+        nav.calibrate(np.concatenate(rates), duration_s=task.gyro_calibration_s)
 
     start = robot.true_pose
-    frame = NavFrame.from_start(start, level=loop.level_start)
-    origin = frame.origin
     gx, gy = scenario.goal.xy
-    goal_n = frame.to_nav(Pose(gx, gy, origin.z, 0.0, 0.0, 0.0))
-    # In a level frame the navigator starts with the measured roll and pitch; in the body
+    # In a level frame the navigator starts with the true roll and pitch; in the body
     # frame of the start (paper §7.2) its start pose is the identity.
-    cycle.reset(frame.to_nav(start), robot.t, (goal_n.x, goal_n.y))
+    start_n = nav.start(robot.t, (gx, gy), start)
+    frame = nav.frame
+    origin = frame.origin
     if tap is not None:
-        tap.start(robot.t, frame.to_nav(start), (goal_n.x, goal_n.y), gyro_bias, nav_params)
+        tap.start(robot.t, start_n, nav)
     ticks_per_m = robot.params.ticks_per_m
-    k_scans = nav_params.scans_per_cycle
+    k_scans = nav.k_scans
     beams = nav_params.scan.beams
-
-    times = np.zeros(k_scans)
-    ranges = np.zeros((k_scans, beams))
-    refl = np.zeros((k_scans, beams))
-    valid = np.zeros((k_scans, beams), dtype=bool)
-    gyro_t, gyro_w, enc_t, enc_lr = [], [], [], []
     # Encoder travel since the last sample [m]: tick differences over ticks per metre, in
     # Python floats (the samples come a few per cycle).
     last_l, last_r = (float(v) for v in robot.encoder_ticks)
 
     v_cmd = omega_cmd = 0.0
     records: list = []
-    n_cycles, k = 0, 0
     path = 0.0
     prev_xy = (origin.x, origin.y)
     max_roll = max_pitch = 0.0
-    best_dist, best_t = math.inf, robot.t
-    blocked_since: Optional[float] = None
     gave_up = reached = False
     wall0 = time.perf_counter()
 
@@ -277,11 +212,6 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
         pose0 = step.pose  # the robot's true pose until the next step
         # The scan is stamped at its middle beam, where its pose is interpolated.
         t_mid = t0 + 0.5 * (beams - 1) * scan.beam_interval_s
-        if tap is None:
-            times[k] = t_mid
-            ranges[k], refl[k], valid[k] = scan.ranges, scan.reflectivity, scan.valid
-            gyro_t.append(step.gyro.t)
-            gyro_w.append(step.gyro.rates - gyro_bias)
         enc = step.encoders
         inc = []
         if enc.t.size:
@@ -290,16 +220,15 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
                 inc.append(((left - last_l) / ticks_per_m, (right - last_r) / ticks_per_m))
                 last_l, last_r = left, right
         if tap is None:
-            enc_t.extend(enc.t.tolist())
-            enc_lr.extend(inc)
+            nav.add_scan(t_mid, scan.ranges, scan.reflectivity, scan.valid)
+            nav.add_gyro(step.gyro.t, step.gyro.rates)
+            nav.add_encoders(enc.t.tolist(), inc)
         else:  # the navigator gets what was recorded
-            times[k], ranges[k], refl[k], valid[k], g_t, g_w, e_t, e_lr = tap.sensors(
+            s_t, s_r, s_f, s_v, g_t, g_w, e_t, e_lr = tap.sensors(
                 t0, step, scan, t_mid, enc.t, np.array(inc, dtype=float).reshape(-1, 2))
-            gyro_t.append(g_t)
-            gyro_w.append(g_w - gyro_bias)
-            enc_t.extend(e_t.tolist())
-            enc_lr.extend(map(tuple, e_lr.tolist()))
-        k += 1
+            nav.add_scan(s_t, s_r, s_f, s_v)
+            nav.add_gyro(g_t, g_w)
+            nav.add_encoders(e_t.tolist(), map(tuple, e_lr.tolist()))
 
         p = step.pose
         path += math.hypot(p.x - prev_xy[0], p.y - prev_xy[1])
@@ -308,19 +237,11 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
         max_pitch = max(max_pitch, abs(p.pitch))
         if robot.collided or robot.stalled or robot.tipped:
             break
-        if k < k_scans:
+        if not nav.ready:
             continue
 
-        k = 0
-        command, diag = cycle.run(
-            times, ranges, refl, valid,
-            gyro_t=np.concatenate(gyro_t), gyro_rates=np.concatenate(gyro_w),
-            encoder_t=np.array(enc_t) if enc_t else None,
-            encoder_lr=np.array(enc_lr) if enc_lr else None)
-        gyro_t, gyro_w, enc_t, enc_lr = [], [], [], []
-        n_cycles += 1
-        if on_scans is not None:  # recording hook (ptinav.viz): observes, changes nothing
-            on_scans(times, ranges, refl, valid, cycle, frame)
+        decision = nav.step(on_scans)  # on_scans (ptinav.viz) observes, changes nothing
+        command, diag = decision.command, decision.diagnostics
         v_cmd, omega_cmd = command.v_mps, command.omega_radps
         if tap is not None:
             tap.command(robot.t, v_cmd, omega_cmd)
@@ -342,19 +263,10 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
             if on_cycle is not None:
                 on_cycle(rec)
 
-        if command.reached:
+        if decision.ended == "reached":
             reached = True
             break
-        if command.gave_up:  # the navigator's search is exhausted (docs/search.md)
-            gave_up = True
-            break
-        dist = math.hypot(gx - p.x, gy - p.y)
-        if dist < best_dist - loop.progress_m:
-            best_dist, best_t = dist, robot.t
-        blocked_since = (blocked_since if blocked_since is not None else robot.t) if command.blocked else None
-        navigator_gives_up = nav_params.search.enabled or nav_params.route.enabled
-        if (robot.t - best_t > loop.give_up_s and not navigator_gives_up) or (
-                blocked_since is not None and robot.t - blocked_since > loop.blocked_give_up_s):
+        if decision.ended == "gave_up":
             gave_up = True
             break
 
@@ -374,5 +286,5 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
         timed_out=not (reached or gave_up or robot.collided or robot.stalled or robot.tipped),
         final_distance_m=final, time_s=robot.t, wall_s=time.perf_counter() - wall0,
         path_length_m=path, max_roll_deg=math.degrees(max_roll), max_pitch_deg=math.degrees(max_pitch),
-        cycles=n_cycles, event=robot.event, nav_yaw_offset=origin.yaw, stopped_at_goal=reached, records=records,
-        cycle=cycle, terrain=terrain, frame_origin=origin)
+        cycles=nav.cycles, event=robot.event, nav_yaw_offset=origin.yaw, stopped_at_goal=reached, records=records,
+        cycle=nav.cycle, terrain=terrain, frame_origin=origin)
