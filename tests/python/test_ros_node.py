@@ -125,6 +125,7 @@ def _cell_value(grid, xo, yo):
 def test_node_drives_the_simulated_robot_to_the_fig7_goal_and_maps_curbs_not_ramps(ros_context):
     scn = load_scenario("fig7")
     node, bridge, th = _start(ros_context, scn, _node_params())
+    start = bridge.robot.true_pose  # at rest on the 3 mm roughness: tilted by about 1°
     out = _Listener(ros_context, {"traversability": (codec.OCCUPANCY_GRID, True),
                                   "elevation": (codec.POINT_CLOUD2, True),
                                   "pti_histogram": (codec.MARKER_ARRAY, False),
@@ -138,6 +139,11 @@ def test_node_drives_the_simulated_robot_to_the_fig7_goal_and_maps_curbs_not_ram
         out.close()
         _stop(node, bridge, th)
     assert node.results and node.results[0].reason == "reached", node.results
+    # the level start took roll and pitch from the Imu's linear acceleration
+    cal = node.results[0].gyro_calibration
+    assert cal["used"] and cal["gravity_samples"] > 100
+    assert cal["start_roll_deg"] == pytest.approx(math.degrees(start.roll), abs=0.2)
+    assert cal["start_pitch_deg"] == pytest.approx(math.degrees(start.pitch), abs=0.2)
     assert not (res.collided or res.stalled or res.tipped)
     p = res.final_pose
     assert math.hypot(p.x - scn.goal.xy[0], p.y - scn.goal.xy[1]) <= scn.goal.tolerance

@@ -37,6 +37,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ptinav.core import NavigationParams
+from ptinav.nav.navigator import gravity_in_body
 from ptinav.ros import codec
 from ptinav.ros.node import message_class
 from ptinav.sim.lidar import Lms200Model
@@ -169,8 +170,10 @@ class SimRobotBridge:
         dt = lidar.params.scan_period_s
         pose0, t0 = robot.true_pose, robot.t
         st = robot.step(self.v_cmd, self.omega_cmd, dt)
+        # the IMU's accelerometers at the robot's attitude (its own acceleration left out)
+        gravity = gravity_in_body(st.pose.roll, st.pose.pitch)
         for tg, w in zip(st.gyro.t, st.gyro.rates):
-            self._imu_pub.publish(codec.serialize(codec.encode_imu(self.ns(tg), w)))
+            self._imu_pub.publish(codec.serialize(codec.encode_imu(self.ns(tg), w, gravity=gravity)))
         if st.encoders.t.size:
             ticks = np.column_stack([st.encoders.left, st.encoders.right]).astype(float)
             inc = np.diff(np.vstack([self._last_ticks, ticks]), axis=0) / robot.params.ticks_per_m
