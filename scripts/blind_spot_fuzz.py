@@ -22,9 +22,9 @@ import struct
 
 import numpy as np
 
-from ptinav.devices import gyro as vg
-from ptinav.devices import lms200 as lms
-from ptinav.devices import p3dx as arcos
+from ptinav.protocols import arcos
+from ptinav.protocols import lms200 as lms
+from ptinav.protocols import vg700 as vg
 
 
 def scene(t: float) -> np.ndarray:

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from ptinav.devices import lms200 as lms
+from ptinav.protocols import lms200 as lms
 
 
 def rate(stream: bytes) -> tuple:

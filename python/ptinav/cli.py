@@ -433,7 +433,7 @@ def emulate(
     import signal
     import time
 
-    from ptinav.emulators.world import EmulatedRobot, FaultPlan
+    from ptinav.emulated_robot import EmulatedRobot, FaultPlan
     from ptinav.sim.scenario import ScenarioError, load_scenario
 
     try:

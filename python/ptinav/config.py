@@ -37,10 +37,10 @@ from pydantic_core import PydanticCustomError
 from ptinav import tomlfile
 from ptinav.core import NavigationCycle, NavigationParams
 from ptinav.devices.clock import port_problem
-from ptinav.devices.gyro import BAUDRATE as GYRO_BAUDRATE
-from ptinav.devices.lms200 import BAUD_CODES as LMS_BAUDRATES
-from ptinav.devices.p3dx import P3DXParams
 from ptinav.nav.params import LoopParams, RobotLimits, WatchdogParams
+from ptinav.protocols.arcos import P3DXParams
+from ptinav.protocols.lms200 import BAUD_CODES as LMS_BAUDRATES
+from ptinav.protocols.vg700 import BAUDRATE as GYRO_BAUDRATE
 
 
 __all__ = ["Config", "ConfigError", "config_from_dict", "config_from_toml", "load_config",

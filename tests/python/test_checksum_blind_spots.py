@@ -11,10 +11,13 @@ import struct
 import numpy as np
 import pytest
 
-from ptinav.devices import gyro as vg
-from ptinav.devices import lms200 as lms
-from ptinav.devices import p3dx as arcos
-from ptinav.devices.p3dx import P3DX, Packet, VelocityLimits
+from ptinav.devices.gyro import CrossbowVG700
+from ptinav.devices.lms200 import LMS200
+from ptinav.devices.p3dx import P3DX, VelocityLimits
+from ptinav.protocols import arcos
+from ptinav.protocols import lms200 as lms
+from ptinav.protocols import vg700 as vg
+from ptinav.protocols.arcos import Packet
 
 
 # --- LMS 200: CRC blind spot (bit k of byte i with bit k+d of byte i+d) ---------------------
@@ -84,7 +87,7 @@ def test_a_range_jump_hidden_from_the_crc_is_rejected_as_implausible():
     bad2[off2 + 1] ^= 1 << 2  # +1024 mm on value 100
     bad2[off2 + 3] ^= 1 << 4  # value 101's high byte, bit 4: +4096 mm
     frames[20], frames[30] = bytes(bad), bytes(bad2)
-    driver = lms.LMS200("/nonexistent/lms")
+    driver = LMS200("/nonexistent/lms")
     link, scans = feed_lms(driver, frames)
     assert link.crc_errors == 0 and link.telegrams == 40  # the CRC let both through
     c = driver.counters
@@ -94,7 +97,7 @@ def test_a_range_jump_hidden_from_the_crc_is_rejected_as_implausible():
 
 
 def test_a_scan_with_an_error_status_is_rejected_and_counted():
-    driver = lms.LMS200("/nonexistent/lms")
+    driver = LMS200("/nonexistent/lms")
     frames = [c4_telegram(wall_ranges(n)) for n in range(5)]
     bad = bytearray(frames[3])
     bad[-3] = lms.STATUS_OK | 0x03  # severity 3: error
@@ -139,7 +142,7 @@ def test_gyro_spikes_hidden_from_the_checksum_are_rejected_and_the_heading_holds
         f[1 + 14] ^= 0x80
         assert vg.checksum(f[1:-1]) == f[-1]  # the sum cannot see it
         flipped.append(i)
-    driver = vg.CrossbowVG700("/nonexistent/gyro", rate_range_dps=rr)
+    driver = CrossbowVG700("/nonexistent/gyro", rate_range_dps=rr)
     parser = vg.VgPacketParser("scaled")
     samples = []
     for i, f in enumerate(frames):

@@ -9,7 +9,7 @@ import pytest
 import serial
 
 from ptinav.devices import errors
-from ptinav.devices import lms200 as lms
+from ptinav.protocols import lms200 as lms
 from ptinav.devices.gyro import CrossbowVG700
 from ptinav.devices.lms200 import LMS200
 from ptinav.devices.p3dx import P3DX, VelocityLimits
@@ -369,7 +369,7 @@ def test_p3dx_silent_port_is_a_device_timeout_and_missing_address_port_not_found
 
 
 def test_p3dx_emulator_restarts_the_handshake_on_an_out_of_sequence_sync(emulators):
-    from ptinav.devices import p3dx as ar
+    from ptinav.protocols import arcos as ar
     emu = emulators(P3DXEmulator)
     with serial.Serial(emu.port, 115200, timeout=0.3) as s:
         s.write(ar.command(ar.SYNC1))

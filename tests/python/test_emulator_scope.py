@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from ptinav import p3dx_geometry as geometry
-from ptinav.devices import lms200 as lms
-from ptinav.devices import p3dx as ar
+from ptinav.protocols import arcos as ar
+from ptinav.protocols import lms200 as lms
 from ptinav.emulators.p3dx import P3DXEmulator, P3DXState
 from ptinav.emulators.pty import PtyLink
 from ptinav.sim.robot import P3dxModel, P3dxParams
@@ -79,7 +79,7 @@ def test_world_sips_give_rotvel_equal_to_the_turn_rate_and_wheel_speeds_that_agr
     """30°/s in place: ROTVEL 300 (0.1°/s units), L VEL −93, R VEL +93 mm/s, so that
     (R − L)/2 · 0.0056 is 29.8°/s, within the 1 mm/s step (0.32°/s). With the 0.33 m
     track the SIP said ±86 mm/s and ROTVEL 277 (27.7°/s)."""
-    from ptinav.emulators.world import EmulatedRobot
+    from ptinav.emulated_robot import EmulatedRobot
     from ptinav.sim.scenario import load_scenario
 
     world = EmulatedRobot(load_scenario("fig7"), tmp_path / "ports", tcp_port=None)
@@ -164,7 +164,7 @@ def test_configpac_codec_is_exact_and_rejects_what_does_not_fit():
 
 
 def test_world_configpac_reports_the_simulated_robots_limits(tmp_path):
-    from ptinav.emulators.world import EmulatedRobot
+    from ptinav.emulated_robot import EmulatedRobot
     from ptinav.sim.scenario import load_scenario
 
     world = EmulatedRobot(load_scenario("fig7"), tmp_path / "ports", tcp_port=None)
@@ -344,7 +344,7 @@ def test_ptinav_emulate_names_the_variants_for_an_unknown_one(tmp_path, capsys):
 
 
 def test_world_lms_variant_sets_type_string_reflectivity_and_indices(tmp_path):
-    from ptinav.emulators.world import EmulatedRobot
+    from ptinav.emulated_robot import EmulatedRobot
     from ptinav.sim.scenario import load_scenario
 
     for variant, refl, rt in (("200-30106", False, True), ("291-S14", True, False)):

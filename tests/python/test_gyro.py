@@ -8,8 +8,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ptinav.devices import gyro as vg
 from ptinav.devices.errors import ProtocolError
+from ptinav.devices.gyro import CrossbowVG700
+from ptinav.protocols import vg700 as vg
 
 FUZZ = settings(max_examples=60, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow])
@@ -56,7 +57,7 @@ def test_conversions_follow_the_digital_output_formulas():
 
 
 def test_forward_right_down_rates_become_rep103_forward_left_up():
-    g = vg.CrossbowVG700("/dev/null")  # no I/O until open()
+    g = CrossbowVG700("/dev/null")  # no I/O until open()
     c = 1000
     s = g.sample_from_packet(vg.VgPacket("scaled", (c, c, c), (0, 0, 0), 1587, 0), 2.0)
     w = math.radians(vg.rate_dps(c, 200.0))
@@ -67,11 +68,11 @@ def test_forward_right_down_rates_become_rep103_forward_left_up():
 
 def test_driver_arguments_are_validated():
     with pytest.raises(ValueError, match="mode"):
-        vg.CrossbowVG700("/dev/null", mode="voltage")
+        CrossbowVG700("/dev/null", mode="voltage")
     with pytest.raises(ValueError, match="R_body_sensor"):
-        vg.CrossbowVG700("/dev/null", R_body_sensor=np.ones((3, 3)))
+        CrossbowVG700("/dev/null", R_body_sensor=np.ones((3, 3)))
     with pytest.raises(ValueError, match="rate_range_dps"):
-        vg.CrossbowVG700("/dev/null", rate_range_dps=0.0)
+        CrossbowVG700("/dev/null", rate_range_dps=0.0)
 
 
 # --- parser -------------------------------------------------------------------------------

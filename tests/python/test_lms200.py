@@ -9,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ptinav.devices import lms200 as lms
+from ptinav.protocols import lms200 as lms
 from ptinav.devices.errors import ProtocolError
 
 FUZZ = settings(max_examples=60, deadline=None, derandomize=True,

@@ -8,8 +8,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ptinav.devices import p3dx as ar
 from ptinav.devices.errors import ProtocolError
+from ptinav.devices.p3dx import P3DX, VelocityLimits
+from ptinav.protocols import arcos as ar
 
 FUZZ = settings(max_examples=60, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow])
@@ -154,11 +155,11 @@ def test_parameters_and_limits_are_validated():
     with pytest.raises(ValueError, match="ticks_per_m"):
         ar.P3DXParams(ticks_per_m=0.0)
     with pytest.raises(ValueError, match="max_v_mps"):
-        ar.VelocityLimits(max_v_mps=-1.0, max_omega_radps=1.0)
+        VelocityLimits(max_v_mps=-1.0, max_omega_radps=1.0)
     with pytest.raises(ValueError, match="limits"):
-        ar.P3DX("/dev/null", limits=(0.5, 1.0))
+        P3DX("/dev/null", limits=(0.5, 1.0))
     with pytest.raises(TypeError):
-        ar.P3DX("/dev/null")  # the limits are required
+        P3DX("/dev/null")  # the limits are required
 
 
 # --- parser -------------------------------------------------------------------------------

@@ -23,7 +23,7 @@ from ptinav.cli import main
 from ptinav.config import Config, load_config
 from ptinav.devices import P3DX, VelocityLimits
 from ptinav.emulators import LMS200Emulator, P3DXEmulator, VG700Emulator
-from ptinav.emulators.world import EmulatedRobot, FaultPlan
+from ptinav.emulated_robot import EmulatedRobot, FaultPlan
 from ptinav.nav.robot import open_devices
 from ptinav.sim import scenario_from_dict
 from ptinav.sim.robot import rotation_from_euler

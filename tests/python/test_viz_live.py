@@ -504,7 +504,7 @@ def run_emulated_with_live_view(tmp_path, extra_args=(), on_start=None):
     import sys
 
     pytest.importorskip("mcap.reader", reason="reading MCAP needs 'mcap' (extra 'test')")
-    from ptinav.emulators.world import EmulatedRobot
+    from ptinav.emulated_robot import EmulatedRobot
     from ptinav.sim import scenario_from_dict
 
     env = dict(os.environ, SKBUILD_EDITABLE_VERBOSE="0", PYTHONUNBUFFERED="1")

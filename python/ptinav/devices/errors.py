@@ -5,14 +5,17 @@ happened, so that ``ptinav run`` can print one line instead of a traceback.
 
 ``DeviceError`` is the common base; ``ProtocolError`` covers everything a device sent that
 contradicts its protocol, and ``DeviceRefused`` a request the device understood but
-declined.
+declined. The first two are defined with the codecs (:mod:`ptinav.protocols.errors`),
+which raise ``ProtocolError`` without importing any driver; they are re-exported here so
+that this module names every error of the device layer.
 """
 
 from __future__ import annotations
 
+from ptinav.protocols.errors import DeviceError, ProtocolError
 
-class DeviceError(Exception):
-    """Base class of every device-layer error."""
+__all__ = ["DeviceError", "ProtocolError", "PortNotFound", "DeviceTimeout", "WrongDevice",
+           "DeviceRefused", "ConnectionLost"]
 
 
 class PortNotFound(DeviceError):
@@ -29,10 +32,6 @@ class DeviceTimeout(DeviceError):
 
 class WrongDevice(DeviceError):
     """Something answers on the port, but it is not the device the driver is for."""
-
-
-class ProtocolError(DeviceError):
-    """The device sent something its protocol does not allow."""
 
 
 class DeviceRefused(ProtocolError):

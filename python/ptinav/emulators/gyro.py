@@ -1,4 +1,4 @@
-"""An emulated Crossbow VG700M vertical gyro at 38400 baud (:mod:`ptinav.devices.gyro`).
+"""An emulated Crossbow VG700M vertical gyro at 38400 baud (:mod:`ptinav.protocols.vg700`).
 
 It answers the single-character commands of the VG700M User's Manual §3.5.1 (``R`` ping,
 ``r``/``c``/``a`` measurement type, ``P`` polled, ``C`` continuous, ``G`` request, ``T<x>``,
@@ -16,7 +16,7 @@ from typing import Callable, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ptinav.devices import gyro as vg
+from ptinav.protocols import vg700 as vg
 from ptinav.emulators.pty import DeviceEmulator, FaultConfig, Link, PtyLink
 
 Vector = Sequence[float]
@@ -52,7 +52,7 @@ class VG700Emulator(DeviceEmulator):
     serial_number : int
         Reply to ``S``.
     checksum_modulus : int
-        256 (see :mod:`ptinav.devices.gyro`).
+        256 (see :mod:`ptinav.protocols.vg700`).
     faults : FaultConfig, optional
         Injected transmission faults.
     pace : bool

@@ -1,4 +1,4 @@
-"""An emulated SICK LMS 2xx that speaks the telegrams of :mod:`ptinav.devices.lms200`.
+"""An emulated SICK LMS 2xx that speaks the telegrams of :mod:`ptinav.protocols.lms200`.
 
 State machine (TL = SICK telegram listing LMS2xx):
 
@@ -44,7 +44,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from ptinav.devices import lms200 as lms
+from ptinav.protocols import lms200 as lms
 from ptinav.emulators.pty import DeviceEmulator, FaultConfig, Link, PtyLink
 
 ScanSource = Callable[[], Tuple[np.ndarray, np.ndarray]]

@@ -1,6 +1,6 @@
 """An emulated Pioneer P3-DX ARCOS server, on a pseudo-terminal or TCP (127.0.0.1:8101).
 
-It speaks the packets of :mod:`ptinav.devices.p3dx` (P3OM = Pioneer 3 Operations Manual,
+It speaks the packets of :mod:`ptinav.protocols.arcos` (P3OM = Pioneer 3 Operations Manual,
 ch. 6):
 
 - handshake: SYNC0 and SYNC1 are echoed, SYNC2 is answered with name, type and subtype
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from typing import Callable, Optional, Sequence, Tuple, Union
 
 from ptinav import p3dx_geometry as geometry
-from ptinav.devices import p3dx as ar
+from ptinav.protocols import arcos as ar
 from ptinav.emulators.pty import DeviceEmulator, FaultConfig, Link, PtyLink, TcpLink
 
 

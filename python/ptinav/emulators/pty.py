@@ -1,7 +1,7 @@
 """Serving emulated devices: pseudo-terminals, TCP, pacing, faults and the worker thread.
 
 An emulator is a :class:`DeviceEmulator` subclass that speaks one protocol (framing from
-:mod:`ptinav.devices`) over a *link*:
+its codec in :mod:`ptinav.protocols`) over a *link*:
 
 - :class:`PtyLink`: a pseudo-terminal pair from ``os.openpty()``. The driver opens the
   slave path (or a stable symlink to it) with pyserial exactly like a real port. The line

@@ -16,7 +16,8 @@ from typing import Optional, Tuple
 from ptinav.devices.errors import DeviceError
 from ptinav.devices.gyro import CrossbowVG700
 from ptinav.devices.lms200 import LMS200
-from ptinav.devices.p3dx import P3DX, P3DXParams, VelocityLimits
+from ptinav.devices.p3dx import P3DX, VelocityLimits
+from ptinav.protocols.arcos import P3DXParams
 from ptinav.nav.loop import DEVICE_OF, LoopResult, NavigationLoop
 from ptinav.nav.status import StatusLine
 

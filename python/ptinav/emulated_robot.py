@@ -20,6 +20,11 @@ Faults (:class:`FaultPlan`) start when the robot first moves, i.e. after the nav
 clean start-up: bit flips and dropped bytes on the chosen devices, a laser stall, the
 laser port closing and reopening. Everything the robot was told and did is kept in
 :class:`WorldLog` (monotonic time stamps, the clock of the drivers on this machine).
+
+This module is the glue between two packages that know nothing of each other: the
+simulator (:mod:`ptinav.sim`) and the emulated devices (:mod:`ptinav.emulators`, which
+take their data from callbacks). It therefore lives beside them, not inside either
+(docs/devices.md, "Layout").
 """
 
 from __future__ import annotations
@@ -36,12 +41,12 @@ from typing import List, Optional, Tuple, Union
 import numpy as np
 
 from ptinav.core import Pose
-from ptinav.devices.p3dx import P3DXParams
-from ptinav.p3dx_geometry import diff_conv_factor, wheel_speeds
 from ptinav.emulators.gyro import VG700Emulator
 from ptinav.emulators.lms200 import LMS200Emulator, lms_model
 from ptinav.emulators.p3dx import P3DXEmulator, P3DXState
 from ptinav.emulators.pty import FaultConfig
+from ptinav.p3dx_geometry import diff_conv_factor, wheel_speeds
+from ptinav.protocols.arcos import P3DXParams
 from ptinav.sim.lidar import LMS_N_BEAMS, Lms200Model, pose_between
 from ptinav.sim.robot import P3dxModel
 from ptinav.sim.scenario import Scenario
