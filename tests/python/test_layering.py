@@ -62,7 +62,8 @@ def test_a_codec_imports_no_port_thread_or_clock_and_no_driver(name):
     assert not io, f"protocols/{name}.py imports {io}: a codec does no I/O"
     ours = sorted(m for m in mods if under(m, ("ptinav",)) and m != "ptinav"
                   and not under(m, CODEC_MAY_IMPORT))
-    assert not ours, f"protocols/{name}.py imports {ours}: a codec depends on no driver, emulator or simulator"
+    assert not ours, (f"protocols/{name}.py imports {ours}: a codec depends on no driver, "
+                      "emulator or simulator")
 
 
 def emulator_files():
@@ -90,7 +91,8 @@ def test_the_simulator_glue_stands_beside_simulator_and_emulators():
     assert any(under(m, ("ptinav.sim",)) for m in mods)
     assert any(under(m, ("ptinav.emulators",)) for m in mods)
     for path in sorted((PKG / "sim").glob("*.py")):
-        bad = sorted(m for m in imports_of(path) if under(m, ("ptinav.emulators", "ptinav.emulated_robot")))
+        bad = sorted(m for m in imports_of(path)
+                     if under(m, ("ptinav.emulators", "ptinav.emulated_robot")))
         assert not bad, f"sim/{path.name} imports {bad}"
 
 

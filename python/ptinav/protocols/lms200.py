@@ -929,7 +929,8 @@ class Scan:
     telegram_index: Optional[int] = None
     status: int = STATUS_OK
     t_scan: float = float("nan")
-    """When the middle value was measured [s] (:meth:`ptinav.devices.lms200.LMS200.scan_time`); NaN if unknown."""
+    """When the middle value was measured [s] (the driver's
+    :meth:`ptinav.devices.lms200.LMS200.scan_time`); NaN if unknown."""
 
 
 def scan_from_raw(raw: RawScan, t_monotonic: float, *, angle_deg: int = 180,
