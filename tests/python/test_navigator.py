@@ -169,7 +169,7 @@ CROSS_SLOPE = {
 def emulated_run(tmp_path, scenario, seconds, recorder=None, **task):
     """The robot loop with the real drivers on the emulated robot, in this process, for
     ``seconds`` after a 1 s calibration; (loop, result)."""
-    from ptinav.emulators.world import EmulatedRobot
+    from ptinav.emulated_robot import EmulatedRobot
     from ptinav.nav.robot import open_devices
 
     with EmulatedRobot(scenario_from_dict(scenario), tmp_path / "ports", tcp_port=None) as world:
