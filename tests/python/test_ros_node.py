@@ -34,7 +34,7 @@ def _node_params(**loop):
     return node_params_from_dict({
         "use_sim_time": True,
         "ros": {"cmd_vel_stamped": True, "sensor_qos": "reliable", "map_period_s": 0.5},
-        "steering": {"goal_tolerance_m": 0.21},  # as ptinav sim: 0.7 × the scenario's 0.3 m
+        "steering": {"goal_tolerance_m": 0.3},  # the scenario's; the navigator stops at 0.7 × it
         "loop": {"status_rate_hz": 0.0, **loop}})  # the gyro calibrates for 5 s, as in ptinav sim
 
 
