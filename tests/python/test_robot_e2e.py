@@ -26,7 +26,7 @@ from ptinav.emulators import LMS200Emulator, P3DXEmulator, VG700Emulator
 from ptinav.emulators.world import EmulatedRobot, FaultPlan
 from ptinav.nav.robot import open_devices
 from ptinav.sim import scenario_from_dict
-from ptinav.sim.robot import rotation_from_euler
+from ptinav.frames import rotation_from_euler
 
 #: Flat ground; the goal 2.8 m straight ahead.
 FLAT = {"name": "flat", "description": "flat ground, goal 2.8 m ahead",

@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 
 from ptinav.core import Pose
-from ptinav.sim import (Box, Goal, Limits, NavFrame, P3dxModel, P3dxParams, Ramp, Scenario, Start,
-                        Terrain, World, euler_from_rotation, euler_rates_from_body_rates,
-                        rotation_from_euler)
+from ptinav.frames import euler_from_rotation, rotation_from_euler, rotation_log
+from ptinav.sim import Box, Goal, Limits, P3dxModel, P3dxParams, Ramp, Scenario, Start, Terrain, World
 
 R_WHEEL = 0.0975
 QUIET = dict(slip_noise_m_sqrt_m=0.0, gyro_noise_density=0.0, gyro_bias_std_rad_s=0.0)
@@ -272,37 +271,6 @@ def test_gyro_samples_are_period_means_so_the_attitude_does_not_walk_on_rough_gr
     assert worst < math.radians(0.05)
 
 
-def test_euler_rates_from_body_rates_match_a_finite_difference():
-    roll, pitch, yaw = 0.2, -0.3, 1.0
-    rates = np.array([0.1, -0.2, 0.3])
-    r0 = rotation_from_euler(roll, pitch, yaw)
-    h = 1e-6
-    k = np.array([[0, -rates[2], rates[1]], [rates[2], 0, -rates[0]], [-rates[1], rates[0], 0]])
-    r1 = r0 @ (np.eye(3) + h * k)
-    e1 = np.array(euler_from_rotation(r1))
-    de = (e1 - np.array([roll, pitch, yaw])) / h
-    assert euler_rates_from_body_rates(rates, roll, pitch) == pytest.approx(de, abs=1e-4)
-
-
-def test_nav_frame_is_the_body_frame_at_the_start():
-    start = Pose(3.0, 2.0, 0.2, 0.05, -0.1, 1.2)
-    nav = NavFrame.from_start(start)
-    at_start = nav.to_nav(start)
-    assert (at_start.x, at_start.y, at_start.z, at_start.roll, at_start.pitch) == pytest.approx((0, 0, 0, 0, 0), abs=1e-12)
-    assert math.remainder(at_start.yaw, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
-    other = Pose(5.0, -1.0, 0.4, -0.2, 0.3, 4.0)
-    back = nav.to_world(nav.to_nav(other))
-    assert (back.x, back.y, back.z, back.roll, back.pitch) == pytest.approx(
-        (other.x, other.y, other.z, other.roll, other.pitch), abs=1e-12)
-    assert back.yaw == pytest.approx(other.yaw, abs=1e-12)
-    # A point 1 m ahead of a level start lies at +x of n.
-    level = NavFrame.from_start(Pose(3.0, 2.0, 0.2, 0.0, 0.0, math.pi / 2))
-    assert level.points_to_nav([3.0, 3.0, 0.2]) == pytest.approx([1.0, 0.0, 0.0], abs=1e-12)
-    assert np.allclose(level.points_to_world([[1.0, 0.0, 0.0]]), [[3.0, 3.0, 0.2]], atol=1e-12)
-    # level=True keeps only position and yaw.
-    assert NavFrame.from_start(start, level=True).origin == Pose(3.0, 2.0, 0.2, 0.0, 0.0, 1.2)
-
-
 def test_robot_starts_in_the_nav_frame_origin():
     robot = P3dxModel(Terrain.flat((6.0, 4.0)), (3.0, 2.0), 2.0)
     p = robot.true_nav_pose
@@ -425,14 +393,13 @@ def test_the_contact_model_matches_its_numpy_formulation():
 
 def test_body_rates_match_the_rotation_log():
     from ptinav import _core
-    from ptinav.sim.robot import _rotation_log
     rng = np.random.default_rng(3)
     exact = _fma_blas()
     for _ in range(2000):
         a = rng.normal(0.0, 0.3, 3) + np.array([0.0, 0.0, rng.uniform(0, 2 * math.pi)])
         b = a + rng.normal(0.0, 10.0 ** rng.uniform(-12, -1), 3)
         h = 1.0 / 75.0
-        want = _rotation_log(rotation_from_euler(*a).T @ rotation_from_euler(*b)) / h
+        want = rotation_log(rotation_from_euler(*a).T @ rotation_from_euler(*b)) / h
         got = np.array(_core.sim_body_rates(*a, *b, h))
         if exact:
             assert np.array_equal(got, want)

@@ -16,8 +16,7 @@ from ptinav.sim.results import save_run
 from ptinav.sim.run import run_simulation
 from ptinav.viz import ScanPointRecorder, save_view_data, write_run_figures
 from ptinav.viz.animation import frame_indices
-from ptinav.viz.plots import (find_avoidance_start, find_winning_valley, footprint, sector_of,
-                              valley_contains, wrap_pi)
+from ptinav.viz.plots import find_avoidance_start, find_winning_valley, footprint, valley_contains
 
 D = math.radians
 
@@ -43,23 +42,10 @@ class Rec:
         self.true_pose = Pose(0.0, 0.0, 0.0, 0.0, 0.0, self.yaw)
 
 
-def test_sector_of_follows_eq_19_with_5_degree_sectors():
-    assert sector_of(0.0, 72) == 0
-    assert sector_of(D(4.999), 72) == 0
-    assert sector_of(D(5.0) + 1e-12, 72) == 1
-    assert sector_of(D(359.0), 72) == 71
-    assert sector_of(D(-1.0), 72) == 71      # −1° is 359°
-    assert sector_of(D(725.0) + 1e-9, 72) == 1
-
-
 def test_valley_contains_wraps_around_sector_zero():
     assert valley_contains(70, 2, 0, 72) and valley_contains(70, 2, 71, 72) and valley_contains(70, 2, 2, 72)
     assert not valley_contains(70, 2, 3, 72) and not valley_contains(70, 2, 69, 72)
     assert valley_contains(10, 10, 10, 72) and not valley_contains(10, 10, 11, 72)
-
-
-def test_wrap_pi_maps_into_minus_pi_to_pi():
-    np.testing.assert_allclose(wrap_pi([D(190), D(-190), D(10)]), [D(-170), D(170), D(10)], atol=1e-12)
 
 
 def test_footprint_of_a_robot_facing_plus_y():

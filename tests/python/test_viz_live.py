@@ -21,8 +21,7 @@ import numpy as np
 import pytest
 
 from ptinav.core import Pose
-from ptinav.viz.live import (DEFAULT_HOST, DEFAULT_PORT, LiveView, SimLiveBridge, parse_address,
-                             quaternion_from_euler)
+from ptinav.viz.live import DEFAULT_HOST, DEFAULT_PORT, LiveView, SimLiveBridge, parse_address
 
 pytest.importorskip("foxglove", reason="foxglove-sdk (extra 'viz': pip install 'ptinav[viz]') is not installed")
 ws_sync = pytest.importorskip("websockets.sync.client", reason="the test client needs 'websockets' (extra 'test')")
@@ -134,18 +133,6 @@ def test_parse_address_defaults_to_loopback():
     for bad in ("host:port", "host:70000", "host:-1"):
         with pytest.raises(ValueError, match="port"):
             parse_address(bad)
-
-
-def test_quaternion_of_a_quarter_turn_and_of_roll_pitch_yaw():
-    assert quaternion_from_euler(0.0, 0.0, math.pi / 2) == pytest.approx((0, 0, math.sqrt(0.5), math.sqrt(0.5)))
-    from ptinav.sim.robot import rotation_from_euler
-
-    roll, pitch, yaw = 0.2, -0.3, 2.5
-    x, y, z, w = quaternion_from_euler(roll, pitch, yaw)
-    r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-    np.testing.assert_allclose(r, rotation_from_euler(roll, pitch, yaw), atol=1e-12)
 
 
 def test_round_trip_pose_and_histogram_arrive_in_the_order_sent():

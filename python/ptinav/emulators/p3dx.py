@@ -33,6 +33,7 @@ from typing import Callable, Optional, Sequence, Tuple, Union
 
 from ptinav import p3dx_geometry as geometry
 from ptinav.devices import p3dx as ar
+from ptinav.frames import wrap_pi, xy_in_frame
 from ptinav.emulators.pty import DeviceEmulator, FaultConfig, Link, PtyLink, TcpLink
 
 
@@ -103,7 +104,7 @@ class UnicycleModel:
         th_mid = s.theta_rad + 0.5 * self.omega * dt
         s.x_m += self.v * math.cos(th_mid) * dt
         s.y_m += self.v * math.sin(th_mid) * dt
-        s.theta_rad = math.remainder(s.theta_rad + self.omega * dt, 2 * math.pi)
+        s.theta_rad = wrap_pi(s.theta_rad + self.omega * dt)
         s.v_left_mps, s.v_right_mps = geometry.wheel_speeds(self.v, self.omega,
                                                             self.kinematic_track_m)
         s.omega_radps = self.omega
@@ -377,10 +378,8 @@ class P3DXEmulator(DeviceEmulator):
 
     def _sip(self, s: P3DXState) -> ar.Sip:
         ox, oy, oth = self._odom_origin
-        c, sn = math.cos(-oth), math.sin(-oth)
-        dx, dy = s.x_m - ox, s.y_m - oy
-        x, y = c * dx - sn * dy, sn * dx + c * dy
-        th = math.remainder(s.theta_rad - oth, 2 * math.pi)
+        x, y = xy_in_frame(s.x_m, s.y_m, ox, oy, oth)
+        th = wrap_pi(s.theta_rad - oth)
         mm = 1000.0 / self.params.dist_conv_factor
         moving = abs(s.v_left_mps) + abs(s.v_right_mps) > 0.0005
         # ROTVEL (P3OM ch. 6, standard SIP): the turn rate; from the wheel speeds and

@@ -20,12 +20,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from pathlib import Path
 from typing import Any, Dict, Iterator, Optional, Tuple
 
 import numpy as np
 
+from ptinav.frames import xy_from_frame
 from ptinav.ros import codec
 
 TOPICS = {"scan": ("/scan", codec.LASER_SCAN), "imu": ("/imu", codec.IMU), "odom": ("/odom", codec.ODOMETRY),
@@ -166,8 +166,7 @@ class SimRecorder:
         # frame that is its pose now (the origin, after the standstill)
         x0, y0, _, yaw0 = self._travel.pose if self._travel.pose is not None else (0.0, 0.0, 0.0, 0.0)
         gx, gy = goal_xy
-        c, s = math.cos(yaw0), math.sin(yaw0)
-        self._write("goal", codec.encode_goal(ns, x0 + c * gx - s * gy, y0 + s * gx + c * gy, self.odom_frame), ns)
+        self._write("goal", codec.encode_goal(ns, *xy_from_frame(gx, gy, x0, y0, yaw0), self.odom_frame), ns)
         start = {"t_ns": ns, "log_ns": self._last_log, "t": repr(float(t)),
                  "pose": [repr(float(v)) for v in (pose.x, pose.y, pose.z, pose.roll, pose.pitch, pose.yaw)],
                  "goal": [repr(float(v)) for v in goal_xy],

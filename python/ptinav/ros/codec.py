@@ -23,6 +23,8 @@ import numpy as np
 
 from rosbags.typesys import Stores, get_typestore
 
+from ptinav import frames
+
 #: The message definitions of the ROS 2 release the PyPI wheels are built from.
 TYPESTORE = get_typestore(Stores.ROS2_KILTED)
 
@@ -117,12 +119,14 @@ def clock_msg(ns: int):
 
 
 def quaternion_from_yaw(yaw: float):
-    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+    """The Quaternion message of Rz(yaw) (:func:`ptinav.frames.quaternion_from_yaw`)."""
+    x, y, z, w = frames.quaternion_from_yaw(yaw)
+    return Quaternion(x=x, y=y, z=z, w=w)
 
 
 def yaw_of(q) -> float:
-    """Yaw [rad] of a quaternion (ZYX Euler angles, REP-103)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    """Yaw [rad] of a Quaternion message (ZYX Euler angles, REP-103)."""
+    return frames.yaw_from_quaternion(q.x, q.y, q.z, q.w)
 
 
 def forward_axis(q) -> np.ndarray:

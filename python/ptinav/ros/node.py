@@ -38,6 +38,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ptinav.core import NavigationCycle
+from ptinav.frames import xy_from_frame, xy_in_frame
 from ptinav.nav.loop import LoopResult, NavigationLoop
 from ptinav.nav.status import StatusLine
 from ptinav.ros import codec, grids
@@ -84,9 +85,7 @@ class _TaskCycle:
 
     def to_nav(self, xy) -> Tuple[float, float]:
         x0, y0, _, yaw0 = self.origin
-        dx, dy = xy[0] - x0, xy[1] - y0
-        c, s = math.cos(yaw0), math.sin(yaw0)
-        return (c * dx + s * dy, -s * dx + c * dy)
+        return xy_in_frame(xy[0], xy[1], x0, y0, yaw0)
 
     def run(self, scan_times, ranges, reflectivity, valid, **kwargs):
         node = self._node
@@ -215,8 +214,7 @@ class PtinavNode:
                 self._log(f"goal rejected: in {rp.base_frame}, but no odometry has come yet")
                 return
             x0, y0, _, yaw0 = pose
-            c, s = math.cos(yaw0), math.sin(yaw0)
-            self.set_goal(x0 + c * goal.x - s * goal.y, y0 + s * goal.x + c * goal.y)
+            self.set_goal(*xy_from_frame(goal.x, goal.y, x0, y0, yaw0))
         else:
             self.goals_rejected += 1
             self._log(f"goal rejected: frame {goal.frame_id!r}; ptinav takes goals in "
@@ -348,16 +346,14 @@ class PtinavNode:
         grid = grids.map_grid(cells, p.map.cell_size_m, p.histogram.traversability.patch_half_size)
         values = grids.traversability_values(grid, p)
         x0, y0, z0, yaw0 = origin
-        c, s = math.cos(yaw0), math.sin(yaw0)
         cs = grid["cell_m"]
         # the outer corner of cell (0, 0): half a cell before its centre
         cx, cy = (grid["i0"] - 0.5) * cs, (grid["j0"] - 0.5) * cs
-        corner = (x0 + c * cx - s * cy, y0 + s * cx + c * cy)
+        corner = xy_from_frame(cx, cy, x0, y0, yaw0)
         self._grid_pub.publish(codec.serialize(
             codec.encode_occupancy(ns, values, cs, corner, yaw0, frame_id=rp.odom_frame)))
         pts = grids.elevation_points(grid)
-        xo = x0 + c * pts[:, 0] - s * pts[:, 1]
-        yo = y0 + s * pts[:, 0] + c * pts[:, 1]
+        xo, yo = xy_from_frame(pts[:, 0], pts[:, 1], x0, y0, yaw0)
         self._cloud_pub.publish(codec.serialize(
             codec.encode_cloud(ns, np.column_stack([xo, yo, pts[:, 2] + z0]), frame_id=rp.odom_frame)))
 

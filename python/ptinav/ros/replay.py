@@ -29,6 +29,7 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from ptinav.core import NavigationCycle, NavigationParams, Pose
+from ptinav.frames import xy_in_frame
 from ptinav.ros import codec
 from ptinav.ros.bag import BagError, params_from_json, read_bag
 
@@ -189,9 +190,7 @@ def _generic_goal(goal_xy, goal_msg, travel) -> Tuple[float, float]:
     if goal_msg is None:
         raise BagError("no goal: the bag has no goal message before its sensor data; give --goal X Y")
     x0, y0, _, yaw0 = travel.pose if travel.pose is not None else (0.0, 0.0, 0.0, 0.0)
-    dx, dy = goal_msg.x - x0, goal_msg.y - y0
-    c, s = math.cos(yaw0), math.sin(yaw0)
-    return (c * dx + s * dy, -s * dx + c * dy)
+    return xy_in_frame(goal_msg.x, goal_msg.y, x0, y0, yaw0)
 
 
 TRAJECTORY_COLUMNS = ("t", "x", "y", "z", "roll", "pitch", "yaw", "v", "omega", "heading_cmd")

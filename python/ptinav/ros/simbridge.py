@@ -25,7 +25,6 @@ script measures.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Dict, List, Optional
@@ -37,6 +36,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ptinav.core import NavigationParams
+from ptinav.frames import xy_in_frame
 from ptinav.ros import codec
 from ptinav.ros.node import message_class
 from ptinav.sim.lidar import Lms200Model
@@ -301,6 +301,4 @@ def goal_in_odom(scenario: Scenario) -> tuple:
     gx, gy = scenario.goal.xy
     sx, sy = scenario.start.xy
     yaw = scenario.start.yaw_rad
-    dx, dy = gx - sx, gy - sy
-    c, s = math.cos(yaw), math.sin(yaw)
-    return (c * dx + s * dy, -s * dx + c * dy)
+    return xy_in_frame(gx, gy, sx, sy, yaw)

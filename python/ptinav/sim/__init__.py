@@ -15,16 +15,14 @@ Typical use::
 
 from ptinav.sim.lidar import (LMS_MAX_RANGE_M, LMS_NO_ECHO_MM, Lms200Model, Lms200Params, LmsScan,
                               lms_bearings)
-from ptinav.sim.robot import (EncoderSamples, GyroSamples, NavFrame, P3dxModel, P3dxParams, StepResult,
-                              euler_from_rotation, euler_rates_from_body_rates, rotation_from_euler)
+from ptinav.sim.robot import EncoderSamples, GyroSamples, P3dxModel, P3dxParams, StepResult
 from ptinav.sim.scenario import (Box, Bumps, Goal, Limits, Ramp, Scenario, ScenarioError, Start, World,
                                  bundled_scenarios, load_scenario, scenario_from_dict)
 from ptinav.sim.terrain import Terrain, generate_urban_scenario, rasterize
 
 __all__ = [
     "Box", "Bumps", "EncoderSamples", "Goal", "GyroSamples", "LMS_MAX_RANGE_M", "LMS_NO_ECHO_MM",
-    "Limits", "Lms200Model", "Lms200Params", "LmsScan", "NavFrame", "P3dxModel", "P3dxParams", "Ramp",
+    "Limits", "Lms200Model", "Lms200Params", "LmsScan", "P3dxModel", "P3dxParams", "Ramp",
     "Scenario", "ScenarioError", "Start", "StepResult", "Terrain", "World", "bundled_scenarios",
-    "euler_from_rotation", "euler_rates_from_body_rates", "generate_urban_scenario", "lms_bearings",
-    "load_scenario", "rasterize", "rotation_from_euler", "scenario_from_dict",
+    "generate_urban_scenario", "lms_bearings", "load_scenario", "rasterize", "scenario_from_dict",
 ]

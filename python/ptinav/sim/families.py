@@ -20,6 +20,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ptinav.frames import xy_from_frame, xy_in_frame
 from ptinav.sim.scenario import Box, Bumps, Goal, Limits, Ramp, Scenario, Start, World
 
 __all__ = ["FAMILIES", "BenchmarkWorld", "make_world", "start_precondition", "start_zone"]
@@ -87,8 +88,7 @@ def start_zone(xy: Sequence[float], yaw_rad: float, step: float = 0.05) -> np.nd
     u, v = u.ravel(), v.ravel()
     keep = (u >= 0.0) | (u * u + v * v <= r * r)
     u, v = u[keep], v[keep]
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    return np.column_stack([x0 + c * u - s * v, y0 + s * u + c * v])
+    return np.column_stack(xy_from_frame(u, v, x0, y0, yaw_rad))
 
 
 def start_precondition(scenario: Scenario, heights: Optional[np.ndarray] = None) -> bool:
@@ -126,9 +126,7 @@ def _r(x: float, nd: int = 3) -> float:
 
 def _hits(zone: np.ndarray, center, size, yaw_deg: float = 0.0, pad: float = 0.05) -> bool:
     """Whether a feature's rectangle (grown by ``pad``) covers any zone point."""
-    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
-    dx, dy = zone[:, 0] - center[0], zone[:, 1] - center[1]
-    u, v = c * dx + s * dy, -s * dx + c * dy
+    u, v = xy_in_frame(zone[:, 0], zone[:, 1], center[0], center[1], math.radians(yaw_deg))
     return bool(np.any((np.abs(u) <= 0.5 * size[0] + pad) & (np.abs(v) <= 0.5 * size[1] + pad)))
 
 

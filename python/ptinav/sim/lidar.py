@@ -22,6 +22,7 @@ import numpy as np
 
 from ptinav import _core
 from ptinav.core.sensor_model import MountParams, Pose
+from ptinav.frames import wrap_pi
 from ptinav.sim.terrain import Terrain
 
 __all__ = [
@@ -53,7 +54,7 @@ _NO_NOISE.setflags(write=False)
 
 def _between(a: Pose, b: Pose, u: float) -> tuple:
     """(x, y, z, roll, pitch, yaw) a fraction u from a to b (see :func:`pose_between`)."""
-    dyaw = (b.yaw - a.yaw + math.pi) % (2.0 * math.pi) - math.pi
+    dyaw = wrap_pi(b.yaw - a.yaw)
     return (a.x + u * (b.x - a.x), a.y + u * (b.y - a.y), a.z + u * (b.z - a.z),
             a.roll + u * (b.roll - a.roll), a.pitch + u * (b.pitch - a.pitch), a.yaw + u * dyaw)
 

@@ -36,6 +36,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from ptinav.frames import wrap_2pi, wrap_pi
 from ptinav.sim.scenario import Scenario
 
 __all__ = ["ReachabilityResult", "SearchGrid", "is_reachable", "reachability", "reaches_border"]
@@ -44,7 +45,7 @@ __all__ = ["ReachabilityResult", "SearchGrid", "is_reachable", "reachability", "
 MOVES = ((2, 0), (2, 1), (1, 1), (1, 2), (0, 2), (-1, 2), (-1, 1), (-2, 1),
          (-2, 0), (-2, -1), (-1, -1), (-1, -2), (0, -2), (1, -2), (1, -1), (2, -1))
 N_HEADINGS = len(MOVES)
-HEADINGS_RAD = tuple(math.atan2(dy, dx) % (2 * math.pi) for dx, dy in MOVES)
+HEADINGS_RAD = tuple(wrap_2pi(math.atan2(dy, dx)) for dx, dy in MOVES)
 
 #: Default coarse cell [m] and the margin added to each side of the body [m].
 CELL_M = 0.06
@@ -185,7 +186,7 @@ class SearchGrid:
     @staticmethod
     def heading_bin(yaw_rad: float) -> int:
         """Index of the heading bin nearest to ``yaw_rad``."""
-        d = [abs((yaw_rad - t + math.pi) % (2 * math.pi) - math.pi) for t in HEADINGS_RAD]
+        d = [abs(wrap_pi(yaw_rad - t)) for t in HEADINGS_RAD]
         return int(np.argmin(d))
 
     def disc(self, xy, radius: float) -> np.ndarray:

@@ -12,9 +12,9 @@ steeper than ``max_grade_rad`` stalls; roll or pitch beyond ``tip_angle_rad`` ti
 robot over. Sensors: quantised wheel-encoder ticks with slip noise, and body-frame
 (REP-103) angular rates with bias and white noise.
 
-The true pose is always available for evaluation. :class:`NavFrame` converts between
-the world frame and the navigation frame n, which is the body frame at the start
-(docs/conventions.md).
+The true pose is always available for evaluation. :class:`ptinav.frames.NavFrame`
+converts between the world frame and the navigation frame n, which is the body frame at
+the start (docs/conventions.md).
 """
 
 from __future__ import annotations
@@ -28,122 +28,16 @@ import numpy as np
 from ptinav import _core
 from ptinav import p3dx_geometry as geometry
 from ptinav.core.sensor_model import Pose
+from ptinav.frames import NavFrame, wrap_2pi
 from ptinav.sim.terrain import Terrain
 
 __all__ = [
     "EncoderSamples",
     "GyroSamples",
-    "NavFrame",
     "P3dxModel",
     "P3dxParams",
     "StepResult",
-    "euler_from_rotation",
-    "euler_rates_from_body_rates",
-    "rotation_from_euler",
 ]
-
-
-# --- rotations (docs/conventions.md: R_nb = Rz(yaw)·Ry(pitch)·Rx(roll)) ------------------
-
-def rotation_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """R = Rz(yaw)·Ry(pitch)·Rx(roll), 3 × 3."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
-
-
-def euler_from_rotation(r: np.ndarray) -> Tuple[float, float, float]:
-    """(roll, pitch, yaw) of R = Rz(yaw)·Ry(pitch)·Rx(roll) [rad]; yaw in [0, 2π)."""
-    pitch = math.asin(max(-1.0, min(1.0, -float(r[2, 0]))))
-    roll = math.atan2(float(r[2, 1]), float(r[2, 2]))
-    yaw = math.atan2(float(r[1, 0]), float(r[0, 0])) % (2.0 * math.pi)
-    return roll, pitch, yaw
-
-
-def _pose_matrix(p: Pose) -> Tuple[np.ndarray, np.ndarray]:
-    return rotation_from_euler(p.roll, p.pitch, p.yaw), np.array([p.x, p.y, p.z])
-
-
-def _rotation_log(r: np.ndarray) -> np.ndarray:
-    """Rotation vector of a rotation matrix (axis × angle) [rad]. The substep's body rates
-    use its native twin (``_core.sim_body_rates``); the tests compare the two."""
-    cos_a = max(-1.0, min(1.0, 0.5 * (np.trace(r) - 1.0)))
-    a = math.acos(cos_a)
-    w = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
-    if a < 1e-9:
-        return 0.5 * w
-    return w * (a / (2.0 * math.sin(a)))
-
-
-def euler_rates_from_body_rates(rates, roll: float, pitch: float) -> np.ndarray:
-    """Euler-angle rates (roll̇, pitcḣ, yaẇ) from body rates (p, q, r) [rad/s], ZYX.
-
-    roll̇ = p + (q sin φ + r cos φ) tan θ, pitcḣ = q cos φ − r sin φ,
-    yaẇ = (q sin φ + r cos φ) / cos θ.
-    """
-    w = np.asarray(rates, dtype=float)
-    p, q, r = w[..., 0], w[..., 1], w[..., 2]
-    sr, cr = math.sin(roll), math.cos(roll)
-    tp, cp = math.tan(pitch), math.cos(pitch)
-    return np.stack([p + (q * sr + r * cr) * tp, q * cr - r * sr, (q * sr + r * cr) / cp], axis=-1)
-
-
-@dataclass(frozen=True)
-class NavFrame:
-    """The navigation frame n as seen from the world (n = body frame at start, paper §7.2).
-
-    Attributes
-    ----------
-    origin : Pose
-        World pose of frame n.
-    """
-
-    origin: Pose
-
-    @classmethod
-    def from_start(cls, start_pose: Pose, level: bool = False) -> "NavFrame":
-        """Frame n of a task that starts at world pose ``start_pose``.
-
-        With ``level=True`` only the start's position and yaw are kept (n's z axis points
-        up, as for a navigator that knows its initial roll and pitch); the default follows
-        paper §7.2 to the letter, roll and pitch included.
-        """
-        if level:
-            start_pose = Pose(start_pose.x, start_pose.y, start_pose.z, 0.0, 0.0, start_pose.yaw)
-        return cls(start_pose)
-
-    def to_nav(self, pose_w: Pose) -> Pose:
-        """A world pose expressed in n."""
-        r0, t0 = _pose_matrix(self.origin)
-        r, t = _pose_matrix(pose_w)
-        rn = r0.T @ r
-        tn = r0.T @ (t - t0)
-        roll, pitch, yaw = euler_from_rotation(rn)
-        return Pose(float(tn[0]), float(tn[1]), float(tn[2]), roll, pitch, yaw)
-
-    def to_world(self, pose_n: Pose) -> Pose:
-        """A pose in n expressed in the world."""
-        r0, t0 = _pose_matrix(self.origin)
-        r, t = _pose_matrix(pose_n)
-        rw = r0 @ r
-        tw = r0 @ t + t0
-        roll, pitch, yaw = euler_from_rotation(rw)
-        return Pose(float(tw[0]), float(tw[1]), float(tw[2]), roll, pitch, yaw)
-
-    def points_to_nav(self, points_w) -> np.ndarray:
-        """World points (…, 3) expressed in n."""
-        r0, t0 = _pose_matrix(self.origin)
-        return (np.asarray(points_w, dtype=float) - t0) @ r0
-
-    def points_to_world(self, points_n) -> np.ndarray:
-        """Points (…, 3) of n expressed in the world."""
-        r0, t0 = _pose_matrix(self.origin)
-        return np.asarray(points_n, dtype=float) @ r0.T + t0
 
 
 # --- parameters -------------------------------------------------------------------------
@@ -471,7 +365,7 @@ class P3dxModel:
         self.stalled = False
         self.tipped = False
         self.event: Optional[str] = None
-        self._x, self._y, self._yaw = x0, y0, float(start_yaw) % (2.0 * math.pi)
+        self._x, self._y, self._yaw = x0, y0, wrap_2pi(float(start_yaw))
         state = self._settle_converged(self._x, self._y, self._yaw, 0.0, 0.0, 0.0, 0.0, iterations=40,
                                        tol=1e-10)
         if state["problem"] is not None:
@@ -653,7 +547,7 @@ class P3dxModel:
             step = v * math.cos(self._pitch) * h
             x = self._x + step * math.cos(yaw_mid)
             y = self._y + step * math.sin(yaw_mid)
-            yaw = (self._yaw + yaw_rate * h) % (2.0 * math.pi)
+            yaw = wrap_2pi(self._yaw + yaw_rate * h)
             v_l, v_r = geometry.wheel_speeds(v, w, p.kinematic_track_m)
             state = self._settle_converged(x, y, yaw, v_l, v_r, self._roll, self._pitch)
             grade = state["grade"]
@@ -673,7 +567,7 @@ class P3dxModel:
         if not moved:
             self._v = self._omega = 0.0
         self._t = t_end
-        # log(R_oldᵀ R_new) / h, the mean body rate over the substep (_rotation_log).
+        # log(R_oldᵀ R_new) / h, the mean body rate over the substep (ptinav.frames.rotation_log).
         rates3 = _core.sim_body_rates(*att_old, self._roll, self._pitch, self._yaw, h)
         self._rates = rates3
         rx, ry, rz = rates3

@@ -17,8 +17,9 @@ from typing import Callable, Optional
 import numpy as np
 
 from ptinav.core import NavigationCycle, NavigationParams, Pose
+from ptinav.frames import NavFrame
 from ptinav.sim.lidar import Lms200Model
-from ptinav.sim.robot import NavFrame, P3dxModel
+from ptinav.sim.robot import P3dxModel
 from ptinav.sim.scenario import Scenario
 from ptinav.sim.terrain import Terrain
 

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence, Tuple, Union
 
 from ptinav import tomlfile
+from ptinav.frames import wrap_2pi
 
 
 __all__ = [
@@ -207,7 +208,7 @@ class Start:
     @property
     def yaw_rad(self) -> float:
         """Heading [rad], wrapped into [0, 2π)."""
-        return math.radians(self.yaw_deg) % (2.0 * math.pi)
+        return wrap_2pi(math.radians(self.yaw_deg))
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,6 @@ exists; :func:`show` opens an interactive window with keys to switch colour and 
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import tempfile
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Iterator, List, Optional
 
 import numpy as np
 
+from ptinav.frames import wrap_2pi
 from ptinav.viz import OPEN3D_DEBIAN_PACKAGES, MissingExtra, require
 from ptinav.viz.rundata import RunData
 
@@ -106,7 +106,7 @@ def _final_nav_yaw(run: RunData) -> float:
     if est is None or len(est) == 0:
         return 0.0
     o = run.map["frame_origin"]
-    return float((est[-1, 5] - o[5]) % (2 * math.pi))
+    return float(wrap_2pi(float(est[-1, 5] - o[5])))
 
 
 def build_geometries(run: RunData, color: str = "elevation", layer: str = "points") -> list:

@@ -39,6 +39,7 @@ from typing import Optional, Sequence, Tuple
 
 import numpy as np
 
+from ptinav.frames import quaternion_from_euler
 from ptinav.viz import require
 
 DEFAULT_HOST = "127.0.0.1"
@@ -98,15 +99,6 @@ def parse_address(text: Optional[str], default_port: int = DEFAULT_PORT) -> Tupl
     if not port_s.isdigit() or not 0 <= int(port_s) <= 65535:
         raise ValueError(f"--live: port must be an integer in 0 … 65535, got {port_s!r}")
     return host, int(port_s)
-
-
-def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> Tuple[float, float, float, float]:
-    """(x, y, z, w) of R = Rz(yaw)·Ry(pitch)·Rx(roll) (docs/conventions.md)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
 
 
 _STOP = object()

@@ -17,20 +17,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import LightSource  # noqa: E402
 
-TWO_PI = 2.0 * math.pi
+from ptinav.frames import rotation_from_euler, sector_of, wrap_2pi, wrap_pi, xy_from_frame  # noqa: E402
+
 HEADING_TO_GOAL_RAD = math.radians(15.0)   # "heading to the goal": |yaw − target| below this
 ALIGNED_RAD = math.radians(10.0)           # "aligned with the chosen heading": |yaw − heading| below this
 AWAY_RAD = math.radians(20.0)              # the winning valley's heading at least this far from Kt
-
-
-def wrap_pi(a):
-    """Angle(s) wrapped into [−π, π)."""
-    return (np.asarray(a, dtype=float) + math.pi) % TWO_PI - math.pi
-
-
-def sector_of(direction_rad: float, sectors: int) -> int:
-    """Sector k = ⌊ε / ξ⌋ of a direction given in the histogram's frame (Eq. 19)."""
-    return int(math.floor((direction_rad % TWO_PI) / (TWO_PI / sectors))) % sectors
 
 
 def valley_contains(start: int, end: int, k: int, sectors: int) -> bool:
@@ -115,8 +106,7 @@ def footprint(pose, length: float, width: float, front: float) -> np.ndarray:
     """Corners (5, 2) of the body rectangle at ``pose`` (world frame), closed."""
     xs = np.array([front, front, front - length, front - length, front])
     ys = np.array([width / 2, -width / 2, -width / 2, width / 2, width / 2])
-    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-    return np.column_stack([pose.x + c * xs - s * ys, pose.y + s * xs + c * ys])
+    return np.column_stack(xy_from_frame(xs, ys, pose.x, pose.y, pose.yaw))
 
 
 def mark_start_goal(ax, scenario) -> None:
@@ -207,11 +197,12 @@ def map_grids(result) -> dict:
     cert[j - j0, i - i0] = cells["certainty"]
     seen = cert > 0
     yaw_n = result.records[-1].estimated_pose.yaw - result.nav_yaw_offset if result.records else 0.0
-    ti = traversability(np.where(seen, elev, 0.0), seen, cs, yaw_n % TWO_PI,
+    yaw_n = wrap_2pi(yaw_n)
+    ti = traversability(np.where(seen, elev, 0.0), seen, cs, yaw_n,
                         conventional=result.ti_mode == "conventional",
                         params=result.cycle.params.histogram.traversability)
     return {"elevation": elev, "certainty": np.where(seen, cert, np.nan), "ti": ti, "i0": i0, "j0": j0,
-            "cell_size": cs, "yaw_nav": yaw_n % TWO_PI}
+            "cell_size": cs, "yaw_nav": yaw_n}
 
 
 def _cell_corners_world(result, g) -> tuple:
@@ -222,8 +213,6 @@ def _cell_corners_world(result, g) -> tuple:
     yn = (g["j0"] + np.arange(rows + 1)) * cs
     xx, yy = np.meshgrid(xn, yn)
     o = result.frame_origin
-    from ptinav.sim.robot import rotation_from_euler
-
     r = rotation_from_euler(o.roll, o.pitch, o.yaw)
     w = np.stack([xx, yy, np.zeros_like(xx)], axis=-1) @ r.T + np.array([o.x, o.y, o.z])
     return w[..., 0], w[..., 1]

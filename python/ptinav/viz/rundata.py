@@ -14,6 +14,7 @@ from typing import Optional
 
 import numpy as np
 
+from ptinav.frames import rotation_from_euler
 from ptinav.viz.points import ScanPoints, load_points
 
 SCENE_VERSION = 1
@@ -118,8 +119,6 @@ class RunData:
 
     def nav_to_world(self, xyz) -> np.ndarray:
         """Points (…, 3) of the navigation frame in the world (``map.npz`` frame_origin)."""
-        from ptinav.sim.robot import rotation_from_euler
-
         o = np.asarray(self.map["frame_origin"] if self.map is not None else self.scene["frame_origin"], float)
         r = rotation_from_euler(o[3], o[4], o[5])
         return np.asarray(xyz, float) @ r.T + o[:3]
