@@ -9,6 +9,10 @@ namespace ptinav {
 
 namespace {
 using Clock = std::chrono::steady_clock;
+// The paper's scan time, 13.3 ms (paper §7.2), rounded from the LMS 200's 1/75 s: the first
+// cycle's steering step is K of it, as it always was (docs/navigation-cycle.md, "Decisions",
+// "First cycle"). Every other use of the scan period takes ScanLayout::scan_period_s.
+constexpr double kPaperScanTimeS = 13.3e-3;
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
@@ -28,6 +32,8 @@ void validate(const NavigationParams& p) {
   if (!(s.angular_step_rad > 0.0) || !std::isfinite(s.angular_step_rad))
     fail("scan.angular_step_rad: must be > 0");
   if (!std::isfinite(s.first_bearing_rad)) fail("scan.first_bearing_rad: must be finite");
+  if (!(s.scan_period_s > 0.0) || !std::isfinite(s.scan_period_s))
+    fail("scan.scan_period_s: must be finite and > 0");
   if (s.first_used_beam < 0 || s.last_used_beam >= s.beams ||
       s.last_used_beam - s.first_used_beam < 2)
     fail("scan.first_used_beam/last_used_beam: need 0 <= first, first + 2 <= last < beams");
@@ -198,9 +204,10 @@ CycleResult NavigationCycle::run(const Eigen::Ref<const Eigen::VectorXd>& scan_t
                      d.clearance);
   d.histogram_s = seconds_since(t0);
   t0 = Clock::now();
-  const double dt = have_previous_cycle_
-                        ? d.t_s - previous_cycle_t_
-                        : params_.scans_per_cycle * 13.3e-3;  // first cycle: nominal period
+  // The first cycle has no previous one: its step is K times the paper's rounded 13.3 ms,
+  // not K scan periods (docs/navigation-cycle.md, "Decisions").
+  const double scan_period = params_.scan.scan_period_s;
+  const double dt = have_previous_cycle_ ? d.t_s - previous_cycle_t_ : params_.scans_per_cycle * kPaperScanTimeS;
   // Steer along the route, or at the goal or along a search leg (stage 8); at the goal
   // itself, the goal.
   const double to_goal = std::hypot(goal_x_ - d.pose.x, goal_y_ - d.pose.y);
@@ -211,7 +218,7 @@ CycleResult NavigationCycle::run(const Eigen::Ref<const Eigen::VectorXd>& scan_t
     target = search_.target(d.pose, d.t_s);
   }
   if (to_goal <= params_.steering.goal_tolerance_m) target = Eigen::Vector2d(goal_x_, goal_y_);
-  result.command = steering_.step(h_, d.pose, target.x(), target.y(), dt > 0.0 ? dt : 13.3e-3,
+  result.command = steering_.step(h_, d.pose, target.x(), target.y(), dt > 0.0 ? dt : scan_period,
                                   params_.clearance.enabled ? &d.clearance : nullptr);
   if (!routed) search_.observe(d.pose, d.t_s, result.command.blocked_sectors);
   result.command.distance_to_goal_m = to_goal;

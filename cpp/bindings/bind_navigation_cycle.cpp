@@ -64,7 +64,8 @@ void define_navigation_cycle(py::module_& m) {
       .def_readwrite("first_bearing_rad", &ScanLayout::first_bearing_rad)
       .def_readwrite("angular_step_rad", &ScanLayout::angular_step_rad)
       .def_readwrite("first_used_beam", &ScanLayout::first_used_beam)
-      .def_readwrite("last_used_beam", &ScanLayout::last_used_beam);
+      .def_readwrite("last_used_beam", &ScanLayout::last_used_beam)
+      .def_readwrite("scan_period_s", &ScanLayout::scan_period_s);
 
   // The stage groups are the private parameter types bound by the other stages' files.
   py::class_<NavigationParams>(m, "_NavigationParams")

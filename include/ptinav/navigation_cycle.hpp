@@ -43,11 +43,15 @@ struct ScanLayout {
   double angular_step_rad = deg2rad(1.0);     ///< δ: bearing step [rad]
   int first_used_beam = 15;               ///< first value used (paper: 151 central values)
   int last_used_beam = 165;               ///< last value used, inclusive
+  /// Time from one scan to the next [s]: the LMS 200's mirror turns at 75 Hz in its 180°/1°
+  /// variant (TL p. 19; paper §4.2 and §7.2 round it to 13.3 ms). The nominal cycle period
+  /// is scans_per_cycle of it (docs/conventions.md, "Scanner mount and scan layout").
+  double scan_period_s = 1.0 / 75.0;
 };
 
 /// Every parameter of the navigation cycle, grouped by stage.
 struct NavigationParams {
-  int scans_per_cycle = 7;  ///< K: scans per cycle (paper: 7 × 13.3 ms = 93.3 ms)
+  int scans_per_cycle = 7;  ///< K: scans per cycle (paper: 7 × 13.3 ms = 93.3 ms; scan.scan_period_s)
   ScanLayout scan;
   MountParams mount;
   SegmenterParams segmenter;

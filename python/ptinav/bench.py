@@ -175,14 +175,15 @@ def map_growth(distance_m: float, checkpoints: int, base: NavigationParams, spee
     refl = np.full_like(ranges, 100.0)
     cycle = NavigationCycle(base)
     cycle.reset(Pose(), 0.0, (distance_m + 10.0, 0.0))
-    period = k / 75.0
+    rate = base.scan.scan_rate_hz
+    period = k / rate
     n_cycles = int(distance_m / (speed_mps * period))
     marks = set(np.linspace(0, n_cycles - 1, checkpoints).astype(int).tolist())
     out, recent = [], []
     t = 0.0
     odo_t = np.arange(1, 10) * (period / 9)
     for n in range(n_cycles):
-        times = t + np.arange(1, k + 1) / 75.0
+        times = t + np.arange(1, k + 1) / rate
         step = speed_mps * period / 9
         _, diag = cycle.run(times, ranges, refl, valid, gyro_t=t + odo_t, gyro_rates=np.zeros((9, 3)),
                             encoder_t=t + odo_t, encoder_lr=np.full((9, 2), step))
@@ -231,7 +232,7 @@ def run_benchmark(cycles: int = 300, reference_windows: int = 20, windows=(31, 5
         "reference": reference_comparison(sampled, base),
         "window_sweep": window_sweep(recorded, windows, base),
     }
-    n_growth = int(distance_m / (0.4 * 7 / 75.0))
+    n_growth = int(distance_m / (0.4 * base.scans_per_cycle / base.scan.scan_rate_hz))
     with tqdm(total=n_growth, desc="map growth drive", disable=not progress, leave=False) as bar:
         record["map_growth"] = map_growth(distance_m, 11, base, progress=bar.update)
     record["paper_cycle_budget_us"] = 7 * 13.3e3

@@ -121,7 +121,10 @@ def sim(
     if live or live_address is not None or record is not None:
         view, bridge = _start_live_view(live or live_address is not None, live_address, record, recorder)
         on_scans, on_live = bridge.on_scans, bridge.on_cycle
-    period = 7.0 / 75.0
+    from ptinav.core import NavigationParams
+
+    nominal = params if params is not None else NavigationParams()
+    period = nominal.scans_per_cycle / nominal.scan.scan_rate_hz  # one cycle's simulated time
     import time
 
     wall0 = time.monotonic()

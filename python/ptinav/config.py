@@ -39,6 +39,7 @@ from ptinav.core import NavigationCycle, NavigationParams
 from ptinav.devices.clock import port_problem
 from ptinav.devices.gyro import BAUDRATE as GYRO_BAUDRATE
 from ptinav.devices.lms200 import BAUD_CODES as LMS_BAUDRATES
+from ptinav.devices.lms200 import MIRROR_HZ as LMS_MIRROR_HZ
 from ptinav.devices.p3dx import P3DXParams
 from ptinav.nav.params import LoopParams, RobotLimits, WatchdogParams
 
@@ -279,6 +280,8 @@ for _name, _defaults in _DEFAULTS.items():
 LMS_VALUES = 181
 LMS_FIRST_BEARING_RAD = math.radians(-90.0)
 LMS_STEP_RAD = math.radians(1.0)
+#: One scan per mirror turn in that variant (TL p. 19).
+LMS_SCAN_PERIOD_S = 1.0 / LMS_MIRROR_HZ
 
 
 class _ConfigBase(BaseModel):
@@ -305,6 +308,9 @@ class _ConfigBase(BaseModel):
         if abs(s.angular_step_rad - LMS_STEP_RAD) > 1e-9:
             _fail("scan.angular_step_rad", f"must be {LMS_STEP_RAD!r} (1°): the LMS 2xx driver "
                                            "runs the 180°/1° variant")
+        if abs(s.scan_period_s - LMS_SCAN_PERIOD_S) > 1e-12:
+            _fail("scan.scan_period_s", f"must be {LMS_SCAN_PERIOD_S!r} (1/75 s): the LMS 2xx mirror "
+                                        "turns at 75 Hz in the 180°/1° variant the driver runs")
         try:
             NavigationCycle(self.navigation_params())  # the core's cross-checks
         except ValueError as exc:

@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <stdexcept>
 
 #include "ptinav/navigation_cycle.hpp"
 
@@ -159,5 +161,20 @@ TEST(NavigationCycle, ImpossibleParametersNameTheField) {
     FAIL() << "expected std::invalid_argument";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("scans_per_cycle"), std::string::npos);
+  }
+}
+
+TEST(NavigationCycle, TheScanPeriodIsTheLms200sAndMustBePositive) {
+  EXPECT_EQ(ScanLayout{}.scan_period_s, kScanPeriod);  // 1/75 s: the mirror at 75 Hz (TL p. 19)
+  for (double bad : {0.0, -kScanPeriod, std::numeric_limits<double>::quiet_NaN(),
+                     std::numeric_limits<double>::infinity()}) {
+    NavigationParams p;
+    p.scan.scan_period_s = bad;
+    try {
+      NavigationCycle cycle(p);
+      ADD_FAILURE() << "expected std::invalid_argument for " << bad;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("scan.scan_period_s"), std::string::npos);
+    }
   }
 }

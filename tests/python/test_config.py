@@ -55,6 +55,13 @@ def test_print_config_writes_the_defaults(capsys):
     assert "[steering]" in out and "max_speed_mps = 0.4" in out
 
 
+def test_the_scan_period_is_a_key_of_the_scan_table():
+    text = Config().to_toml()
+    assert "scan_period_s = 0.013333333333333334" in text.split("[scan]")[1].split("\n[")[0]
+    cfg = config_from_toml("[scan]\nscan_period_s = 0.013333333333333334\n")
+    assert cfg.navigation_params().scan.scan_period_s == 1.0 / 75.0
+
+
 def test_print_config_shows_a_loaded_file_over_the_defaults(tmp_path, capsys):
     p = tmp_path / "robot.toml"
     p.write_text('[lms]\nport = "/dev/ptinav-lms"\n[steering]\nmax_speed_mps = 0.25\n')
@@ -121,6 +128,10 @@ def test_unknown_keys_are_errors_naming_the_key(text, message):
     ("[robot]\nticks_per_m = 0\n", "robot.ticks_per_m"),
     ("[histogram]\nsectors = 36\n", "steering.sectors"),
     ("[scan]\nangular_step_rad = 0.00872664626\n", "scan.angular_step_rad"),
+    ("[scan]\nscan_period_s = -0.01\n", "scan.scan_period_s"),
+    ("[scan]\nscan_period_s = nan\n", "scan.scan_period_s"),
+    ("[scan]\nscan_period_s = 0.02\n", "scan.scan_period_s"),
+    ("[loop]\nnominal_scan_rate_hz = 75.0\n", "loop.nominal_scan_rate_hz"),
     ("[steering]\nthreshold_low = 1e9\n", "steering.threshold_high"),
     ("steering = 3\n", "steering"),
 ])

@@ -18,7 +18,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ptinav.core import Pose
+from ptinav.core import NavigationParams, Pose, ScanLayout
 from ptinav.devices.errors import ConnectionLost, DeviceTimeout
 from ptinav.nav import (CommandLimiter, DeviceReader, EncoderSample, LoopParams, NavigationLoop,
                         RateSample, RobotLimits, ScanSample, StatusLine, WatchdogParams, rate_sample)
@@ -148,6 +148,18 @@ def make_loop(cycle=None, limits=RobotLimits(), watchdog=WatchdogParams(), base_
                           limits=limits, watchdog=watchdog, status=StatusLine(0), clock=clock)
     loop.start(clock())
     return loop, base, clock, Streams(loop, clock)
+
+
+def test_the_nominal_cycle_period_is_k_scan_periods_of_the_scan_layout():
+    def nominal(params=None):
+        clock = FakeClock()
+        loop = NavigationLoop(object(), object(), RecordingBase(clock), (3.0, 0.0), params=params,
+                              cycle=FakeCycle(), status=StatusLine(0), clock=clock)
+        assert loop.limiter.max_dt_s == loop.metrics.nominal_period_s == loop.nominal_period_s
+        return loop.nominal_period_s
+
+    assert nominal() == 7 / 75.0     # bit for bit what 7 scans at 75 Hz always gave
+    assert nominal(NavigationParams(scans_per_cycle=5, scan=ScanLayout(scan_period_s=0.02))) == pytest.approx(0.1)
 
 
 def commands_between(base, t0, t1):

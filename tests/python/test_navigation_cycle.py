@@ -96,3 +96,24 @@ def test_impossible_parameters_name_the_field():
         NavigationParams(ti_mode="sideways")
     with pytest.raises(ValueError, match="scans_per_cycle"):
         NavigationParams(scans_per_cycle=0)
+
+
+def test_the_scan_period_is_one_lms_200_mirror_turn_defined_once():
+    from ptinav import _core
+    from ptinav.sim import Lms200Params, P3dxParams
+
+    layout = ScanLayout()
+    assert layout.scan_period_s == 1.0 / 75.0 == _core._ScanLayout().scan_period_s
+    assert layout.scan_rate_hz == 75.0
+    # the simulator's LMS 200 and its integration step take the same default
+    assert Lms200Params().scan_period_s == P3dxParams().max_substep_s == layout.scan_period_s
+    # a non-default period reaches the core
+    assert ScanLayout(scan_period_s=0.02)._native().scan_period_s == 0.02
+    NavigationCycle(NavigationParams(scan=ScanLayout(scan_period_s=0.02)))
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0 / 75.0, math.nan, math.inf, 1e-4, 2.0, True, "0.02"])
+def test_an_impossible_scan_period_is_a_one_line_error(bad):
+    with pytest.raises(ValueError, match=r"^ScanLayout\.scan_period_s: must lie in \[0\.001, 1\.0\] s, got ") as err:
+        ScanLayout(scan_period_s=bad)
+    assert "\n" not in str(err.value)

@@ -33,6 +33,9 @@ TI_MODES = ("polar", "conventional")
 MAX_BEAMS = 1023
 #: Most scans per cycle: one second of the LMS 200 at 75 Hz (the paper's K is 7).
 MAX_SCANS_PER_CYCLE = 75
+#: Range of the time between scans [s]: 1 kHz … 1 Hz. Together with MAX_SCANS_PER_CYCLE it
+#: bounds the nominal cycle period, which sizes the acceleration steps of the first command.
+SCAN_PERIOD_RANGE_S = (0.001, 1.0)
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,12 @@ class ScanLayout:
         δ: bearing step [rad] (1°).
     first_used_beam, last_used_beam : int
         The values used, inclusive (paper: the 151 central values, 15 … 165).
+    scan_period_s : float
+        Time from one scan to the next [s] (1/75: the LMS 200's mirror turns at 75 Hz in
+        its 180°/1° variant, TL p. 19; the paper's 13.3 ms). A cycle of ``scans_per_cycle``
+        scans lasts this many periods (7/75 s = 93.3 ms): the robot loop's metrics and
+        command limiter take that as the nominal cycle period (docs/navigation-cycle.md,
+        "Decisions", also for the first cycle's steering step).
     """
 
     beams: int = 181
@@ -56,6 +65,7 @@ class ScanLayout:
     angular_step_rad: float = math.radians(1.0)
     first_used_beam: int = 15
     last_used_beam: int = 165
+    scan_period_s: float = _core._ScanLayout().scan_period_s  # defined in navigation_cycle.hpp
 
     def __post_init__(self) -> None:
         if isinstance(self.beams, bool) or not isinstance(self.beams, numbers.Integral) \
@@ -72,11 +82,21 @@ class ScanLayout:
         if not 0 <= self.first_used_beam <= self.last_used_beam - 2 < self.beams - 2:
             raise ValueError("ScanLayout.first_used_beam/last_used_beam: need "
                              "0 <= first, first + 2 <= last < beams")
+        lo, hi = SCAN_PERIOD_RANGE_S
+        p = self.scan_period_s
+        if isinstance(p, bool) or not isinstance(p, numbers.Real) or not lo <= p <= hi:
+            raise ValueError(f"ScanLayout.scan_period_s: must lie in [{lo}, {hi}] s, got {p!r}")
+
+    @property
+    def scan_rate_hz(self) -> float:
+        """Scans per second [Hz], 1 / ``scan_period_s`` (75.0 exactly by default)."""
+        return 1.0 / self.scan_period_s
 
     def _native(self) -> _core._ScanLayout:
         s = _core._ScanLayout()
         s.beams, s.first_bearing_rad, s.angular_step_rad = self.beams, self.first_bearing_rad, self.angular_step_rad
         s.first_used_beam, s.last_used_beam = self.first_used_beam, self.last_used_beam
+        s.scan_period_s = float(self.scan_period_s)
         return s
 
 

@@ -59,11 +59,12 @@ class CommandLimiter:
     limits : RobotLimits
         The envelope.
     max_dt_s : float
-        Longest Δt the acceleration bounds credit between two commands [s] (one nominal
-        navigation cycle, 7/75 s by default).
+        Longest Δt the acceleration bounds credit between two commands [s]: one nominal
+        navigation cycle, K scan periods (the robot loop's ``nominal_period_s``, 7/75 s with
+        the default ``NavigationParams``).
     """
 
-    def __init__(self, limits: RobotLimits, max_dt_s: float = 7.0 / 75.0) -> None:
+    def __init__(self, limits: RobotLimits, max_dt_s: float) -> None:
         if not isinstance(limits, RobotLimits):
             raise ValueError("limits: expected a RobotLimits")
         if not (math.isfinite(max_dt_s) and max_dt_s > 0.0):

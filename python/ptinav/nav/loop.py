@@ -183,7 +183,7 @@ class NavigationLoop:
         self._clock = clock
         k = int(self.params.scans_per_cycle)
         self.scans_per_cycle = k
-        self.nominal_period_s = k / loop.nominal_scan_rate_hz
+        self.nominal_period_s = k / self.params.scan.scan_rate_hz
         self.limiter = CommandLimiter(limits, max_dt_s=self.nominal_period_s)
         self.metrics = RunMetrics(self.nominal_period_s)
         self.readers: List[DeviceReader] = []

@@ -131,9 +131,6 @@ class LoopParams:
         how fast the threads notice a stop request.
     time_limit_s : float
         Give up the task (stop, exit status 1) after this long [s] (default 0: no limit).
-    nominal_scan_rate_hz : float
-        Scan rate the cycle period is judged against [Hz] (default 75: the LMS 200 at 1°,
-        so a 7-scan cycle lasts 93.3 ms).
     gyro_calibration_s : float
         Before the task the robot stands still this long [s] and the mean gyro rate is
         taken as the gyro's bias and subtracted from every sample (default 5, as the
@@ -147,16 +144,14 @@ class LoopParams:
     reconnect_delay_s: float = 0.5
     read_timeout_s: float = 0.05
     time_limit_s: float = 0.0
-    nominal_scan_rate_hz: float = 75.0
     gyro_calibration_s: float = 5.0
 
     def __post_init__(self) -> None:
-        _check_fields(self, positive=("reconnect_delay_s", "read_timeout_s", "nominal_scan_rate_hz"),
+        _check_fields(self, positive=("reconnect_delay_s", "read_timeout_s"),
                       non_negative=("status_rate_hz", "time_limit_s", "gyro_calibration_s"))
         if self.gyro_calibration_s > 600.0:
             raise ValueError(f"LoopParams.gyro_calibration_s: at most 600 s, got {self.gyro_calibration_s!r}")
         # each sizes the loop's work per second (status lines, wake-ups, reopen attempts)
         # or a run's length (and so its metrics)
         _check_bounds(self, (("status_rate_hz", 0.0, 100.0), ("reconnect_delay_s", 0.01, 60.0),
-                             ("read_timeout_s", 0.001, 1.0), ("time_limit_s", 0.0, 1e6),
-                             ("nominal_scan_rate_hz", 1.0, 1000.0)))
+                             ("read_timeout_s", 0.001, 1.0), ("time_limit_s", 0.0, 1e6)))

@@ -21,6 +21,7 @@ from typing import Optional
 import numpy as np
 
 from ptinav import _core
+from ptinav.core.navigation_cycle import ScanLayout
 from ptinav.core.sensor_model import MountParams, Pose
 from ptinav.frames import wrap_pi
 from ptinav.sim.terrain import Terrain
@@ -102,8 +103,9 @@ class Lms200Params:
     noise_return_probability : float
         Chance per beam of a spurious return at a random range (0: off).
     scan_period_s : float
-        Time between scans [s] (1/75: 13.3 ms, paper §7.2); the mirror turns once per scan,
-        so the 181 beams are fired over half of it, 1/360 of a period apart.
+        Time between scans [s] (the default of ``ScanLayout.scan_period_s``, 1/75: 13.3 ms,
+        paper §7.2); the mirror turns once per scan, so the 181 beams are fired over half of
+        it, 1/360 of a period apart.
     quantize_mm : bool
         Round ranges to whole millimetres, as the device reports them (True).
     """
@@ -120,7 +122,7 @@ class Lms200Params:
     mixed_boost: float = 1.0
     mixed_full_share: float = 0.10
     noise_return_probability: float = 0.0
-    scan_period_s: float = 1.0 / 75.0
+    scan_period_s: float = ScanLayout.scan_period_s
     quantize_mm: bool = True
 
     def __post_init__(self) -> None:

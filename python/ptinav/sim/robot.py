@@ -27,6 +27,7 @@ import numpy as np
 
 from ptinav import _core
 from ptinav import p3dx_geometry as geometry
+from ptinav.core.navigation_cycle import ScanLayout
 from ptinav.core.sensor_model import Pose
 from ptinav.frames import NavFrame, wrap_2pi
 from ptinav.sim.terrain import Terrain
@@ -90,7 +91,8 @@ class P3dxParams:
     halt_on_event : bool
         After a collision, a stall or tipping, the robot moves no more (True).
     max_substep_s : float
-        Longest internal integration step [s] (1/75: one per LMS scan).
+        Longest internal integration step [s] (one per LMS scan: the default of
+        ``ScanLayout.scan_period_s``, 1/75).
     encoder_ticks_per_rev : float
         Encoder ticks per wheel revolution (500-line quadrature encoder × 4 × gear 38.3).
     encoder_rate_hz : float
@@ -130,7 +132,7 @@ class P3dxParams:
     max_grade_rad: float = math.atan(0.25)
     tip_angle_rad: float = math.radians(25.0)
     halt_on_event: bool = True
-    max_substep_s: float = 1.0 / 75.0
+    max_substep_s: float = ScanLayout.scan_period_s
     encoder_ticks_per_rev: float = 500 * 4 * 38.3
     encoder_rate_hz: float = 10.0
     slip_noise_m_sqrt_m: float = 0.003
