@@ -609,12 +609,12 @@ def _unreachable(rng) -> _Layout:
         a, b = rng.uniform(1.5, 3.5, size=2)
         t = 0.2
         yb = float(rng.uniform(0.0, 90.0))
-        c, sn = math.cos(math.radians(yb)), math.sin(math.radians(yb))
         feats = []
         if rng.random() < 0.5:
             for (u, v, lu, lv) in ((0.5 * a, 0.0, t, b + t), (-0.5 * a, 0.0, t, b + t),
                                    (0.0, 0.5 * b, a + t, t), (0.0, -0.5 * b, a + t, t)):
-                feats.append(Box(center=(_r(g[0] + c * u - sn * v), _r(g[1] + sn * u + c * v)), size=(_r(lu), _r(lv)),
+                gu, gv = xy_from_frame(u, v, g[0], g[1], math.radians(yb))
+                feats.append(Box(center=(_r(gu), _r(gv)), size=(_r(lu), _r(lv)),
                                  height=1.0, yaw_deg=_r(yb, 1), reflectivity=WALL))
             notes = f"goal walled in by a {a:.1f} × {b:.1f} m enclosure of 1 m walls"
         else:
@@ -628,7 +628,8 @@ def _unreachable(rng) -> _Layout:
                 step = side_len / n
                 for i in range(n):
                     u, v = u0 + du * i * step, v0 + dv * i * step
-                    feats.append(Box(center=(_r(g[0] + c * u - sn * v), _r(g[1] + sn * u + c * v)), size=(tb, tb),
+                    gu, gv = xy_from_frame(u, v, g[0], g[1], math.radians(yb))
+                    feats.append(Box(center=(_r(gu), _r(gv)), size=(tb, tb),
                                      height=1.0, yaw_deg=_r(yb, 1), reflectivity=0.7))
             notes = f"goal fenced in by bollards {gap * 100:.0f} cm apart around a {a:.1f} × {b:.1f} m square"
     else:

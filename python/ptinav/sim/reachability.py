@@ -36,7 +36,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from ptinav.frames import wrap_2pi, wrap_pi
+from ptinav.frames import wrap_2pi, wrap_pi, xy_in_frame
 from ptinav.sim.scenario import Scenario
 
 __all__ = ["ReachabilityResult", "SearchGrid", "is_reachable", "reachability", "reaches_border"]
@@ -146,8 +146,8 @@ class SearchGrid:
         clear = np.empty((N_HEADINGS // 2, nr, nc), dtype=bool)
         for k in range(N_HEADINGS // 2):
             th = HEADINGS_RAD[k]
-            u = (jj * math.cos(th) + ii * math.sin(th)) * self.g
-            v = (-jj * math.sin(th) + ii * math.cos(th)) * self.g
+            u, v = xy_in_frame(jj, ii, 0, 0, th)   # cell offsets in the body's axes
+            u, v = u * self.g, v * self.g
             inside = (np.abs(u) <= half_l) & (np.abs(v) <= half_w)
             hit = np.zeros((nr, nc), dtype=bool)
             for di, dj in zip(ii[inside], jj[inside]):
@@ -164,8 +164,7 @@ class SearchGrid:
         turn_ok = np.empty_like(clear)
         for k in range(N_HEADINGS // 2):
             th = HEADINGS_RAD[k]
-            g_par = gx * math.cos(th) + gy * math.sin(th)
-            g_perp = -gx * math.sin(th) + gy * math.cos(th)
+            g_par, g_perp = xy_in_frame(gx, gy, 0.0, 0.0, th)   # the gradient along and across
             pitch = np.arctan(np.abs(g_par))
             roll = np.arctan(np.abs(g_perp) / np.sqrt(1.0 + g_par * g_par))
             tilt = np.maximum(pitch, roll)

@@ -20,6 +20,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from ptinav import _core
+from ptinav.frames import xy_in_frame
 from ptinav.sim.scenario import Box, Bumps, Goal, Limits, Ramp, Scenario, Start, World
 
 __all__ = ["Terrain", "generate_urban_scenario", "rasterize"]
@@ -83,11 +84,9 @@ def rasterize(scenario: Scenario) -> Tuple[np.ndarray, np.ndarray]:
         r0, r1 = max(0, math.floor((cy - hy) / res)), min(rows - 1, math.ceil((cy + hy) / res))
         if c0 > c1 or r0 > r1:
             continue
-        xs = np.arange(c0, c1 + 1) * res - cx
-        ys = np.arange(r0, r1 + 1) * res - cy
-        dx, dy = np.meshgrid(xs, ys)
-        u = c * dx + s * dy
-        v = -s * dx + c * dy
+        # the cells in the feature's own axes (u along its length)
+        u, v = xy_in_frame(*np.meshgrid(np.arange(c0, c1 + 1) * res, np.arange(r0, r1 + 1) * res),
+                           cx, cy, f.yaw_rad)
         inside = (np.abs(u) <= 0.5 * length + eps) & (np.abs(v) <= 0.5 * width + eps)
         if not inside.any():
             continue
