@@ -33,8 +33,8 @@ from typing import Callable, Optional, Sequence, Tuple, Union
 
 from ptinav import p3dx_geometry as geometry
 from ptinav.devices import p3dx as ar
-from ptinav.frames import wrap_pi, xy_in_frame
 from ptinav.emulators.pty import DeviceEmulator, FaultConfig, Link, PtyLink, TcpLink
+from ptinav.frames import wrap_pi, xy_in_frame
 
 
 @dataclass
