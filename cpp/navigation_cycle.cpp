@@ -28,6 +28,8 @@ void validate(const NavigationParams& p) {
   if (!(s.angular_step_rad > 0.0) || !std::isfinite(s.angular_step_rad))
     fail("scan.angular_step_rad: must be > 0");
   if (!std::isfinite(s.first_bearing_rad)) fail("scan.first_bearing_rad: must be finite");
+  if (!(s.scan_period_s > 0.0) || !std::isfinite(s.scan_period_s))
+    fail("scan.scan_period_s: must be finite and > 0");
   if (s.first_used_beam < 0 || s.last_used_beam >= s.beams ||
       s.last_used_beam - s.first_used_beam < 2)
     fail("scan.first_used_beam/last_used_beam: need 0 <= first, first + 2 <= last < beams");
@@ -198,9 +200,10 @@ CycleResult NavigationCycle::run(const Eigen::Ref<const Eigen::VectorXd>& scan_t
                      d.clearance);
   d.histogram_s = seconds_since(t0);
   t0 = Clock::now();
-  const double dt = have_previous_cycle_
-                        ? d.t_s - previous_cycle_t_
-                        : params_.scans_per_cycle * 13.3e-3;  // first cycle: nominal period
+  // The first cycle has no previous one: its step is K scan periods, the cycle's nominal
+  // period (docs/navigation-cycle.md, "Decisions").
+  const double scan_period = params_.scan.scan_period_s;
+  const double dt = have_previous_cycle_ ? d.t_s - previous_cycle_t_ : params_.scans_per_cycle * scan_period;
   // Steer along the route, or at the goal or along a search leg (stage 8); at the goal
   // itself, the goal.
   const double to_goal = std::hypot(goal_x_ - d.pose.x, goal_y_ - d.pose.y);
@@ -211,7 +214,7 @@ CycleResult NavigationCycle::run(const Eigen::Ref<const Eigen::VectorXd>& scan_t
     target = search_.target(d.pose, d.t_s);
   }
   if (to_goal <= params_.steering.goal_tolerance_m) target = Eigen::Vector2d(goal_x_, goal_y_);
-  result.command = steering_.step(h_, d.pose, target.x(), target.y(), dt > 0.0 ? dt : 13.3e-3,
+  result.command = steering_.step(h_, d.pose, target.x(), target.y(), dt > 0.0 ? dt : scan_period,
                                   params_.clearance.enabled ? &d.clearance : nullptr);
   if (!routed) search_.observe(d.pose, d.t_s, result.command.blocked_sectors);
   result.command.distance_to_goal_m = to_goal;

@@ -48,7 +48,7 @@ from ptinav.emulators.pty import FaultConfig
 from ptinav.p3dx_geometry import diff_conv_factor, wheel_speeds
 from ptinav.protocols.arcos import P3DXParams
 from ptinav.protocols.vg700 import R_FRD_TO_FLU
-from ptinav.nav.navigator import gravity_in_body
+from ptinav.frames import gravity_in_body
 from ptinav.sim.lidar import LMS_N_BEAMS, Lms200Model, pose_between
 from ptinav.sim.robot import NavFrame, P3dxModel
 from ptinav.sim.scenario import Scenario

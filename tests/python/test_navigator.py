@@ -19,11 +19,10 @@ import numpy as np
 import pytest
 
 from ptinav.core import NavigationParams, Pose
-from ptinav.nav import NavigationLoop, Navigator, TaskParams, attitude_from_gravity
-from ptinav.nav.navigator import gravity_in_body
+from ptinav.frames import attitude_from_gravity, gravity_in_body, rotation_from_euler
+from ptinav.nav import NavigationLoop, Navigator, TaskParams
 from ptinav.nav.status import StatusLine
 from ptinav.sim import scenario_from_dict
-from ptinav.sim.robot import rotation_from_euler
 
 BEAMS = NavigationParams().scan.beams
 

@@ -8,6 +8,9 @@ so the run is the same. A change to the models, the loop or the navigator that a
 single range millimetre or encoder increment moves the robot and the estimate in the 9th
 digit or more, and this test reports it; such a change must recompute the values and say
 why in docs/simulator.md.
+
+Recomputed once: the first cycle's steering step became K scan periods (93.33 ms) instead
+of K × 13.3 ms (docs/navigation-cycle.md, "Decisions"); the path moved by 7 µm.
 """
 
 from __future__ import annotations
@@ -22,10 +25,10 @@ from ptinav.sim.scenario import Limits
 
 # (time_s, cycles, path_length_m, true x, y, z, roll, pitch, yaw, estimated x, y, yaw,
 #  v_cmd, omega_cmd) after the last cycle.
-FIG7_SEED1_12S = (12.466666666666846, 75, 2.284442513081644, 8.008140400973206, 3.7841378633339615,
-                  0.0917409275738437, -0.006954571353845162, 0.03635266839119071, 1.4455138140082544,
-                  8.008025007196311, 3.785687988047144, 1.4473830050602732, 0.1470864940805124,
-                  -0.142129252147003)
+FIG7_SEED1_12S = (12.466666666666846, 75, 2.284449406052713, 8.00813712274472, 3.7841449354731003,
+                  0.09174067249987794, -0.006952362620511631, 0.03635245925879621, 1.4455138091725812,
+                  8.008021639972501, 3.7856937161212345, 1.4473829936834635, 0.1469322964211846,
+                  -0.14212923508178843)
 
 
 def test_fig7_first_12_s_match_the_values_computed_before_the_speed_work():

@@ -12,7 +12,8 @@ from ptinav.nav.interfaces import (Base, EncoderSample, Gyro, Laser, RateSample,
 from ptinav.nav.limits import CommandLimiter
 from ptinav.nav.loop import EXIT_CODES, LoopResult, NavigationLoop
 from ptinav.nav.metrics import TRAJECTORY_COLUMNS, RunMetrics, summary_stats
-from ptinav.nav.navigator import Decision, Navigator, TaskParams, attitude_from_gravity
+from ptinav.frames import attitude_from_gravity
+from ptinav.nav.navigator import Decision, Navigator, TaskParams
 from ptinav.nav.params import LoopParams, RobotLimits, WatchdogParams
 from ptinav.nav.readers import DeviceReader, RateMeter
 from ptinav.nav.status import Status, StatusLine

@@ -28,7 +28,7 @@ from typing import Any, Optional, Tuple
 import numpy as np
 
 from ptinav.core import NavigationCycle, NavigationParams, Pose
-from ptinav.sim.robot import NavFrame
+from ptinav.frames import NavFrame, attitude_from_gravity
 
 
 @dataclass(frozen=True)
@@ -87,29 +87,6 @@ class TaskParams:
         g = self.gyro_calibration_s
         if isinstance(g, bool) or not (math.isfinite(g) and 0.0 <= g <= 600.0):
             raise ValueError("TaskParams.gyro_calibration_s: must lie in [0, 600]")
-
-
-def attitude_from_gravity(gravity_body) -> Tuple[float, float]:
-    """Roll and pitch [rad] (REP-103, docs/conventions.md) from the direction of gravity in
-    the body frame, e.g. the mean of a standing robot's accelerometer readings turned into
-    body axes (any length; the VG700M reports (0, 0, 1) g level in its forward-right-down
-    axes, that is (0, 0, −1) in the body's).
-
-    With R = Rz(yaw)·Ry(pitch)·Rx(roll) the body's attitude, gravity (0, 0, −1) reads in the
-    body frame as g = (sin p, −sin r cos p, −cos r cos p), so p = atan2(g_x, √(g_y² + g_z²))
-    and r = atan2(−g_y, −g_z).
-    """
-    g = np.asarray(gravity_body, dtype=np.float64).reshape(3)
-    if not (np.all(np.isfinite(g)) and float(np.linalg.norm(g)) > 0.0):
-        raise ValueError("gravity: must be a finite, non-zero vector")
-    gx, gy, gz = (float(v) for v in g)
-    return math.atan2(-gy, -gz), math.atan2(gx, math.hypot(gy, gz))
-
-
-def gravity_in_body(roll: float, pitch: float) -> np.ndarray:
-    """The unit direction of gravity in the body frame of a robot at ``roll``, ``pitch``
-    [rad]: the inverse of :func:`attitude_from_gravity`."""
-    return np.array([math.sin(pitch), -math.sin(roll) * math.cos(pitch), -math.cos(roll) * math.cos(pitch)])
 
 
 def with_goal_margin(params: NavigationParams, task: TaskParams,

@@ -131,22 +131,17 @@ class LoopParams:
         how fast the threads notice a stop request.
     time_limit_s : float
         Give up the task (stop, exit status 1) after this long [s] (default 0: no limit).
-    nominal_scan_rate_hz : float
-        Scan rate the cycle period is judged against [Hz] (default 75: the LMS 200 at 1°,
-        so a 7-scan cycle lasts 93.3 ms).
     """
 
     status_rate_hz: float = 4.0
     reconnect_delay_s: float = 0.5
     read_timeout_s: float = 0.05
     time_limit_s: float = 0.0
-    nominal_scan_rate_hz: float = 75.0
 
     def __post_init__(self) -> None:
-        _check_fields(self, positive=("reconnect_delay_s", "read_timeout_s", "nominal_scan_rate_hz"),
+        _check_fields(self, positive=("reconnect_delay_s", "read_timeout_s"),
                       non_negative=("status_rate_hz", "time_limit_s"))
         # each sizes the loop's work per second (status lines, wake-ups, reopen attempts)
         # or a run's length (and so its metrics)
         _check_bounds(self, (("status_rate_hz", 0.0, 100.0), ("reconnect_delay_s", 0.01, 60.0),
-                             ("read_timeout_s", 0.001, 1.0), ("time_limit_s", 0.0, 1e6),
-                             ("nominal_scan_rate_hz", 1.0, 1000.0)))
+                             ("read_timeout_s", 0.001, 1.0), ("time_limit_s", 0.0, 1e6)))

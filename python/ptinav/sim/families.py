@@ -20,6 +20,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ptinav.frames import xy_from_frame, xy_in_frame
 from ptinav.sim.scenario import Box, Bumps, Goal, Limits, Ramp, Scenario, Start, World
 
 __all__ = ["FAMILIES", "BenchmarkWorld", "make_world", "start_precondition", "start_zone"]
@@ -87,8 +88,7 @@ def start_zone(xy: Sequence[float], yaw_rad: float, step: float = 0.05) -> np.nd
     u, v = u.ravel(), v.ravel()
     keep = (u >= 0.0) | (u * u + v * v <= r * r)
     u, v = u[keep], v[keep]
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    return np.column_stack([x0 + c * u - s * v, y0 + s * u + c * v])
+    return np.column_stack(xy_from_frame(u, v, x0, y0, yaw_rad))
 
 
 def start_precondition(scenario: Scenario, heights: Optional[np.ndarray] = None) -> bool:
@@ -126,9 +126,7 @@ def _r(x: float, nd: int = 3) -> float:
 
 def _hits(zone: np.ndarray, center, size, yaw_deg: float = 0.0, pad: float = 0.05) -> bool:
     """Whether a feature's rectangle (grown by ``pad``) covers any zone point."""
-    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
-    dx, dy = zone[:, 0] - center[0], zone[:, 1] - center[1]
-    u, v = c * dx + s * dy, -s * dx + c * dy
+    u, v = xy_in_frame(zone[:, 0], zone[:, 1], center[0], center[1], math.radians(yaw_deg))
     return bool(np.any((np.abs(u) <= 0.5 * size[0] + pad) & (np.abs(v) <= 0.5 * size[1] + pad)))
 
 
@@ -611,12 +609,12 @@ def _unreachable(rng) -> _Layout:
         a, b = rng.uniform(1.5, 3.5, size=2)
         t = 0.2
         yb = float(rng.uniform(0.0, 90.0))
-        c, sn = math.cos(math.radians(yb)), math.sin(math.radians(yb))
         feats = []
         if rng.random() < 0.5:
             for (u, v, lu, lv) in ((0.5 * a, 0.0, t, b + t), (-0.5 * a, 0.0, t, b + t),
                                    (0.0, 0.5 * b, a + t, t), (0.0, -0.5 * b, a + t, t)):
-                feats.append(Box(center=(_r(g[0] + c * u - sn * v), _r(g[1] + sn * u + c * v)), size=(_r(lu), _r(lv)),
+                gu, gv = xy_from_frame(u, v, g[0], g[1], math.radians(yb))
+                feats.append(Box(center=(_r(gu), _r(gv)), size=(_r(lu), _r(lv)),
                                  height=1.0, yaw_deg=_r(yb, 1), reflectivity=WALL))
             notes = f"goal walled in by a {a:.1f} × {b:.1f} m enclosure of 1 m walls"
         else:
@@ -630,7 +628,8 @@ def _unreachable(rng) -> _Layout:
                 step = side_len / n
                 for i in range(n):
                     u, v = u0 + du * i * step, v0 + dv * i * step
-                    feats.append(Box(center=(_r(g[0] + c * u - sn * v), _r(g[1] + sn * u + c * v)), size=(tb, tb),
+                    gu, gv = xy_from_frame(u, v, g[0], g[1], math.radians(yb))
+                    feats.append(Box(center=(_r(gu), _r(gv)), size=(tb, tb),
                                      height=1.0, yaw_deg=_r(yb, 1), reflectivity=0.7))
             notes = f"goal fenced in by bollards {gap * 100:.0f} cm apart around a {a:.1f} × {b:.1f} m square"
     else:

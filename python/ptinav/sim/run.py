@@ -17,6 +17,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from ptinav.core import NavigationCycle, NavigationParams, Pose
+from ptinav.frames import wrap_2pi
 from ptinav.nav.navigator import Navigator, TaskParams
 from ptinav.sim.lidar import Lms200Model
 from ptinav.sim.robot import P3dxModel
@@ -250,8 +251,8 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
             rec = CycleRecord(
                 t=robot.t, true_pose=robot.true_pose, estimated_pose=frame.to_world(diag.pose),
                 v_cmd=v_cmd, omega_cmd=omega_cmd,
-                heading_cmd=(command.heading_rad + origin.yaw) % (2 * math.pi),
-                target_direction=(command.target_direction_rad + origin.yaw) % (2 * math.pi),
+                heading_cmd=wrap_2pi(command.heading_rad + origin.yaw),
+                target_direction=wrap_2pi(command.target_direction_rad + origin.yaw),
                 histogram=diag.histogram, blocked_sectors=command.blocked_sectors,
                 valleys=command.valleys, winning_valley=command.winning_valley,
                 threshold_low=command.threshold_low, threshold_high=command.threshold_high,
