@@ -138,3 +138,82 @@ def test_random_bytes_never_break_the_parser(stream, cuts):
     for pk in out:
         assert vg.build_packet(pk) in stream
     assert p.pending_since is None
+
+
+# --- dating a steady stream (ptinav.devices.clock.SteadyRateClock) ----------------------
+
+BYTE_S = 10.0 / 38400.0  # one byte at the VG700M's line rate
+PACKET_BYTES = 18
+
+
+def _reads(seed, n=800, period=0.01, pauses=(), host_stalls=0.03):
+    """Packets sent every ``period`` (but not during the device's own ``pauses``, (start,
+    length) in packets), and the reads of a busy host: it polls every 1–12 ms, and now and
+    then it stalls for 0.1–0.5 s and then reads all that waited at once. Returns the send
+    times and, per read, the arrival times the parser gives the read's packets."""
+    rng = np.random.default_rng(seed)
+    sent, t = [], 100.0
+    for k in range(n):
+        for start, length in pauses:
+            if k == start:
+                t += length * period
+        sent.append(t)
+        t += period
+    sent = np.array(sent)
+    reads, i, now = [], 0, sent[0]
+    while i < n:
+        now += 0.1 + 0.4 * rng.random() if rng.random() < host_stalls else 0.001 + 0.011 * rng.random()
+        got = []
+        while i < n and sent[i] + PACKET_BYTES * BYTE_S <= now:
+            got.append(i)
+            i += 1
+        if got:
+            reads.append((got, [now - (len(got) - 1 - j) * PACKET_BYTES * BYTE_S for j in range(len(got))]))
+    return sent, reads
+
+
+def _dated(reads, clock):
+    out = {}
+    for idx, arrivals in reads:
+        for k, d in zip(idx, clock.date_read(arrivals)):
+            out[k] = d
+    return np.array([out[k] for k in sorted(out)])
+
+
+@pytest.mark.parametrize("seed", range(1, 11))
+def test_a_steady_stream_read_in_bursts_is_dated_on_its_send_grid(seed):
+    from ptinav.devices.clock import SteadyRateClock
+
+    sent, reads = _reads(seed)
+    arrival = np.concatenate([np.array(a) for _, a in reads])
+    dated = _dated(reads, SteadyRateClock())
+    assert np.all(dated <= arrival) and np.all(np.diff(dated) > 0)
+    assert (arrival - sent).max() > 0.09  # the host's stalls: dated on arrival, that late
+    # once the period is known (from the first 50 packets on), every packet is dated
+    # within 13 ms of when it was sent (a read's last packet arrives up to one poll late);
+    # the last packets are left out: after them the stream ends, so the read that ends
+    # a stall there has no fresh packet to date the others back from
+    err = dated[100:-50] - (sent[100:-50] + PACKET_BYTES * BYTE_S)
+    assert np.all(np.abs(err) < 0.013) and np.median(np.abs(err)) < 0.007
+
+
+def test_a_device_that_really_pauses_is_dated_as_it_sends():
+    from ptinav.devices.clock import SteadyRateClock
+
+    # (a pause that ends in a stall of the host cannot be told from a longer stall: the
+    # burst is dated back over it; here the host reads on time)
+    sent, reads = _reads(seed=4, pauses=((300, 40), (500, 25)), host_stalls=0.0)
+    dated = _dated(reads, SteadyRateClock())
+    # the pauses stay in the dates: their gaps are 0.4 s and 0.25 s there too
+    gaps = np.diff(dated)
+    assert np.sum(gaps > 0.2) >= 2
+    err = dated[100:-50] - (sent[100:-50] + PACKET_BYTES * BYTE_S)
+    assert np.all(np.abs(err) < 0.013)
+
+
+def test_steady_rate_clock_arguments_are_checked():
+    from ptinav.devices.clock import SteadyRateClock
+
+    with pytest.raises(ValueError, match="min_span"):
+        SteadyRateClock(history=1)
+    assert SteadyRateClock().date_read([]) == []

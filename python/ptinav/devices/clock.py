@@ -9,8 +9,10 @@ delivered a telegram's last byte returned: the bytes arrived at most one read sl
 
 from __future__ import annotations
 
+import math
 import time
-from typing import Optional, Tuple
+from collections import deque
+from typing import Deque, Optional, Tuple
 
 import serial
 
@@ -143,3 +145,75 @@ def remaining(deadline: float) -> float:
 def deadline_after(timeout_s: Optional[float]) -> float:
     """The monotonic time ``timeout_s`` from now (``inf`` for ``None``)."""
     return float("inf") if timeout_s is None else time.monotonic() + float(timeout_s)
+
+
+class SteadyRateClock:
+    """Dates the packets of a device that sends at a steady rate, from how they arrive.
+
+    A packet can arrive late, never early. A busy host reads a serial port in bursts:
+    the packets that waited in its buffer come in one read, and all carry that read's
+    late arrival time. Dated so, a gyro's rates are integrated over the wrong intervals
+    (docs/devices.md, "Gyro"). So the packets of one read are dated back from its arrival
+    at the device's period T, the last of them at the arrival. A packet that comes alone
+    in its read keeps its arrival time, so a device that really pauses is dated as it
+    sends.
+
+    T is measured between packets that came alone in their reads (late by at most one
+    poll of the reader): the time between the oldest and the newest of the last
+    ``history`` of them, over the packets counted in between. Until they span
+    ``min_span`` packets, a read's packets keep the times they were given. Dates never
+    decrease, and a date is never later than the packet's arrival.
+
+    Parameters
+    ----------
+    history : int
+        How many lone packets give the period (64).
+    min_span : int
+        How many packets they must span before a burst is dated back (50).
+    """
+
+    def __init__(self, history: int = 64, min_span: int = 50) -> None:
+        if not (isinstance(history, int) and isinstance(min_span, int) and 2 <= history <= 10000
+                and 1 <= min_span <= 1_000_000):
+            raise ValueError("history, min_span: integers, history in 2 … 10000, min_span in 1 … 10⁶")
+        self._lone: Deque[Tuple[int, float]] = deque(maxlen=history)
+        self.min_span = min_span
+        self.reset()
+
+    def reset(self) -> None:
+        self._lone.clear()
+        self._count = 0  # packets seen
+        self._last = -math.inf
+
+    @property
+    def period_s(self) -> float:
+        """The period T in use [s] (NaN until it is known)."""
+        lone = self._lone
+        if len(lone) < 2 or lone[-1][0] - lone[0][0] < self.min_span:
+            return math.nan
+        return (lone[-1][1] - lone[0][1]) / (lone[-1][0] - lone[0][0])
+
+    def date_read(self, arrivals) -> list:
+        """The dates [s] of the packets of one read, given their arrival times (in
+        order; the parser's, from the read's time and the bytes after each packet)."""
+        arrivals = [float(a) for a in arrivals]
+        n = len(arrivals)
+        if n == 0:
+            return []
+        self._count += n
+        period = self.period_s
+        if n == 1:
+            if not self._lone or arrivals[0] > self._lone[-1][1]:
+                self._lone.append((self._count, arrivals[0]))
+            dates = arrivals
+        elif math.isnan(period):
+            dates = arrivals
+        else:
+            end = arrivals[-1]
+            dates = [min(a, end - (n - 1 - i) * period) for i, a in enumerate(arrivals)]
+        out = []
+        for d, a in zip(dates, arrivals):
+            d = min(a, max(d, self._last + 1e-6))
+            self._last = d
+            out.append(d)
+        return out

@@ -22,7 +22,7 @@ from typing import Deque, Optional
 
 import numpy as np
 
-from ptinav.devices.clock import TimedPort, open_port
+from ptinav.devices.clock import SteadyRateClock, TimedPort, open_port
 from ptinav.devices.errors import DeviceTimeout, ProtocolError, WrongDevice
 from ptinav.protocols.vg700 import (BAUDRATE, CMD_CONTINUOUS, CMD_PING, CMD_POLLED,
                                     MODE_COMMANDS, R_FRD_TO_FLU, REPLY_PING, RatePlausibility,
@@ -37,7 +37,10 @@ class GyroSample:
     Attributes
     ----------
     t_monotonic : float
-        ``time.monotonic()`` when the packet's last byte arrived [s].
+        ``time.monotonic()`` when the packet was sent [s]: its arrival, or for a packet
+        that came in a burst, dated back at the stream's period
+        (:class:`ptinav.devices.clock.SteadyRateClock`); never later than ``t_arrival``
+        (docs/devices.md, "Gyro").
     rates_radps : numpy.ndarray, shape (3,)
         Body angular rates about REP-103 x (forward), y (left), z (up) [rad/s].
     accel_g_sensor : numpy.ndarray or None
@@ -51,6 +54,9 @@ class GyroSample:
         Sensor temperature [°C].
     timer : int or None
         The sensor's raw timer counter.
+    t_arrival : float
+        ``time.monotonic()`` when the packet's last byte arrived [s] (NaN if not read
+        from a port).
     """
 
     t_monotonic: float
@@ -61,6 +67,7 @@ class GyroSample:
     pitch_rad: Optional[float] = None
     temperature_c: Optional[float] = None
     timer: Optional[int] = None
+    t_arrival: float = math.nan
 
 
 class RateGyro(abc.ABC):
@@ -135,6 +142,7 @@ class CrossbowVG700(RateGyro):
         self.R_body_sensor = R
         self.timeout_s = float(timeout_s)
         self._parser = VgPacketParser(mode, checksum_modulus, byte_time_s=10.0 / BAUDRATE)
+        self._clock = SteadyRateClock()  # continuous mode sends at a steady rate
         self.plausibility = RatePlausibility(self.rate_range_dps)
         self._samples: Deque[GyroSample] = deque(maxlen=int(max_queued))
         self._port: Optional[TimedPort] = None
@@ -173,6 +181,7 @@ class CrossbowVG700(RateGyro):
             self._expect(cmd, rep, f"{self.mode} mode")
             self._parser.reset()
             self.plausibility.reset()
+            self._clock.reset()
             self._port.write(CMD_CONTINUOUS)
             self.streaming = True
             self.read(timeout_s=max(0.5, self.timeout_s))
@@ -215,7 +224,9 @@ class CrossbowVG700(RateGyro):
         return self._samples.popleft()
 
     def _take(self, packets) -> None:
-        for pkt, t in packets:
+        packets = list(packets)
+        dates = self._clock.date_read([t for _, t in packets])
+        for (pkt, t), t_sent in zip(packets, dates):
             if pkt.mode != "voltage":
                 cause = self.plausibility.check(rate_dps(pkt.rates, self.rate_range_dps))
                 if cause is not None:
@@ -227,11 +238,12 @@ class CrossbowVG700(RateGyro):
                     continue
             if len(self._samples) == self._samples.maxlen:
                 self._n_overrun += 1
-            self._samples.append(self.sample_from_packet(pkt, t))
+            self._samples.append(self.sample_from_packet(pkt, t_sent, t_arrival=t))
             self._n_samples += 1
 
-    def sample_from_packet(self, pkt: VgPacket, t_monotonic: float) -> GyroSample:
-        """Convert a packet's counts into a :class:`GyroSample` (REP-103 rates)."""
+    def sample_from_packet(self, pkt: VgPacket, t_monotonic: float, t_arrival: float = math.nan) -> GyroSample:
+        """Convert a packet's counts into a :class:`GyroSample` (REP-103 rates) dated
+        ``t_monotonic``."""
         w_sensor = np.radians(rate_dps(pkt.rates, self.rate_range_dps))
         roll = pitch = None
         if pkt.angles is not None:
@@ -240,7 +252,8 @@ class CrossbowVG700(RateGyro):
         return GyroSample(t_monotonic=t_monotonic, rates_radps=self.R_body_sensor @ w_sensor,
                           accel_g_sensor=acc, gravity_body=self.R_body_sensor @ acc,
                           roll_rad=roll, pitch_rad=pitch,
-                          temperature_c=temperature_c(pkt.temperature), timer=pkt.timer)
+                          temperature_c=temperature_c(pkt.temperature), timer=pkt.timer,
+                          t_arrival=t_arrival)
 
     def close(self) -> None:
         if self._port is not None:

@@ -100,12 +100,19 @@ class ScanSample:
 
 @dataclass(frozen=True)
 class RateSample:
-    """Body angular rates: ``t`` [s], ``rates`` (x, y, z) [rad/s]; ``gravity``: where the
-    unit's accelerometers say down is, in body axes (any unit; None if it sends none)."""
+    """Body angular rates: ``t`` [s] (when they were measured), ``rates`` (x, y, z)
+    [rad/s]; ``gravity``: where the unit's accelerometers say down is, in body axes (any
+    unit; None if it sends none); ``t_arrival``: when the packet arrived [s] (NaN: at
+    ``t``), what the watchdogs judge."""
 
     t: float
     rates: Tuple[float, float, float]
     gravity: Optional[Tuple[float, float, float]] = None
+    t_arrival: float = float("nan")
+
+    @property
+    def arrived(self) -> float:
+        return self.t_arrival if math.isfinite(self.t_arrival) else self.t
 
 
 @dataclass(frozen=True)
@@ -142,7 +149,8 @@ def rate_sample(sample: Any) -> Optional[RateSample]:
     if g is not None:
         g = np.asarray(g, dtype=np.float64).reshape(3)
         g = (float(g[0]), float(g[1]), float(g[2])) if np.all(np.isfinite(g)) else None
-    return RateSample(t, (float(w[0]), float(w[1]), float(w[2])), g)
+    arrival = float(getattr(sample, "t_arrival", math.nan))
+    return RateSample(t, (float(w[0]), float(w[1]), float(w[2])), g, arrival)
 
 
 def encoder_sample(reading: Any) -> Optional[EncoderSample]:

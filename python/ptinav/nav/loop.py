@@ -375,7 +375,7 @@ class NavigationLoop:
                     rates.append(g.rates)
                     if g.gravity is not None:
                         gravity.append(g.gravity)
-                    self._heard["gyro"] = max(self._heard["gyro"], g.t)
+                    self._heard["gyro"] = max(self._heard["gyro"], g.arrived)
             while self._enc_in:
                 e = self._enc_in.popleft()
                 if e.t > t0:
@@ -513,7 +513,9 @@ class NavigationLoop:
                     self.stale_samples += 1
                     continue
                 pending.append(s)
-                self._last[stream] = self._heard[stream] = s.t
+                self._last[stream] = s.t
+                # the watchdogs judge arrivals (a gyro packet's date may be earlier)
+                self._heard[stream] = max(self._heard[stream], getattr(s, "arrived", s.t))
 
     def _run_cycle(self, scans: List[ScanSample]) -> Optional[str]:
         """One navigation cycle; returns how the task ended (``"reached"``, ``"gave_up"``)

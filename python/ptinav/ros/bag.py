@@ -224,7 +224,7 @@ class RunRecorder(_BagWriter):
             ns = codec.seconds_to_ns(g.t)
             msg = codec.encode_imu(ns, g.rates, self.base_frame, gravity=g.gravity)
             r = codec.decode_imu(codec.deserialize(self._write("imu", msg, ns), codec.IMU))
-            out.append(RateSample(r.t_monotonic, r.rates_radps, r.gravity_body))
+            out.append(RateSample(r.t_monotonic, r.rates_radps, r.gravity_body, g.t_arrival))
         return out
 
     def encoders(self, samples) -> list:
