@@ -138,7 +138,7 @@ CycleResult NavigationCycle::run(const Eigen::Ref<const Eigen::VectorXd>& scan_t
     Clock::time_point t0 = Clock::now();
     segment_scan(ranges_used_, valid_used_, params_.segmenter, labels_);
     const MixedPixelStats mp =
-        filter_mixed_pixels(refl_used_, labels_, params_.mixed_pixel, keep_);
+        filter_mixed_pixels(ranges_used_, refl_used_, labels_, params_.mixed_pixel, keep_);
     d.preprocess_s += seconds_since(t0);
     // Registration at the pose interpolated at the scan's timestamp (Eqs. 11–14).
     t0 = Clock::now();

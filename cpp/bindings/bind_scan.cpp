@@ -24,7 +24,8 @@ void define_scan(py::module_& m) {
   py::class_<MixedPixelParams>(m, "_MixedPixelParams")
       .def(py::init<>())
       .def_readwrite("reflectivity_threshold", &MixedPixelParams::reflectivity_threshold)
-      .def_readwrite("use_segment_mean", &MixedPixelParams::use_segment_mean);
+      .def_readwrite("use_segment_mean", &MixedPixelParams::use_segment_mean)
+      .def_readwrite("mixed_run_max_points", &MixedPixelParams::mixed_run_max_points);
 
   m.attr("LABEL_ISOLATED") = kIsolated;
   m.attr("LABEL_INVALID") = kInvalid;
@@ -60,7 +61,7 @@ void define_scan(py::module_& m) {
         Eigen::VectorXi labels(ranges.size());
         ScanMask keep(ranges.size());
         const int segments = segment_scan(ranges, valid, segmenter, labels);
-        const MixedPixelStats s = filter_mixed_pixels(reflectivity, labels, mixed_pixel, keep);
+        const MixedPixelStats s = filter_mixed_pixels(ranges, reflectivity, labels, mixed_pixel, keep);
         return py::make_tuple(labels, keep, segments, s.isolated, s.removed, s.invalid);
       },
       py::arg("ranges"), py::arg("valid"), py::arg("reflectivity"), py::arg("segmenter"),

@@ -20,6 +20,11 @@ struct MixedPixelParams {
   /// Compare with the mean reflectivity of the neighbouring segment (the default);
   /// false: with the segment's return nearest to the isolated point (its end next to it).
   bool use_segment_mean = true;
+  /// Runs of mixed pixels (docs/scan-preprocessing.md, "Runs of mixed pixels"): a segment
+  /// of at most this many returns whose reflectivity exceeds both neighbouring segments'
+  /// by more than `reflectivity_threshold` and whose ranges all lie between theirs is
+  /// judged as isolated returns. 0 (the default): off, the paper's filter alone.
+  int mixed_run_max_points = 0;
 };
 
 /// Per-scan counts of the filter (every removed point is counted).
@@ -50,9 +55,27 @@ void validate(const MixedPixelParams& params);
 /// @param params        filter parameters (throws std::invalid_argument if out of domain)
 /// @param keep          out, n flags: true where the return is kept
 /// @return the counts of isolated, removed and invalid returns
-/// Throws std::invalid_argument if the lengths differ or a label is below kInvalid.
+/// Throws std::invalid_argument if the lengths differ or a label is below kInvalid, or if
+/// params.mixed_run_max_points > 0 (that rule needs the ranges: use the overload below).
 /// Runs in O(n) without allocating.
 MixedPixelStats filter_mixed_pixels(const Eigen::Ref<const Eigen::VectorXd>& reflectivity,
+                                    const Eigen::Ref<const Eigen::VectorXi>& labels,
+                                    const MixedPixelParams& params, Eigen::Ref<ScanMask> keep);
+
+/// The same with the ranges [m] of the scan, which the rule of `mixed_run_max_points` needs:
+/// a segment S of at most that many returns, with neighbouring segments L and R on both
+/// sides (the nearest segments longer than that, found over isolated returns and other
+/// short segments; a gap or the border: no neighbour), is a run of mixed pixels when its reflectivity
+/// (mean, or per use_segment_mean the value at the end next to the neighbour) exceeds
+/// both L's and R's by more than the threshold and every range of S lies strictly between
+/// the range of L's return next to it and that of R's. Its returns are then judged as
+/// isolated returns (above), against the nearest segments that are not runs themselves.
+/// A mixed pixel's range lies between the two surfaces its spot straddles, and it
+/// reflects more than either (paper §4.1, Fig. 3); an object in front of its background
+/// is nearer than both sides, so it never matches. Runs without allocating, in O(n) plus,
+/// per short segment, the stretch of short segments around it.
+MixedPixelStats filter_mixed_pixels(const Eigen::Ref<const Eigen::VectorXd>& ranges_m,
+                                    const Eigen::Ref<const Eigen::VectorXd>& reflectivity,
                                     const Eigen::Ref<const Eigen::VectorXi>& labels,
                                     const MixedPixelParams& params, Eigen::Ref<ScanMask> keep);
 

@@ -190,3 +190,89 @@ TEST(MixedPixelFilter, BadInputIsRejected) {
   bad.reflectivity_threshold = std::numeric_limits<double>::infinity();
   EXPECT_THROW(validate(bad), std::invalid_argument);
 }
+
+// Runs of mixed pixels (docs/scan-preprocessing.md, "Runs of mixed pixels"). The scan is
+// the one that put 6 cm spikes on the foot of an open-sided 15.6° ramp in benchmark world
+// 23012616 (t = 35.7 s): the robot beside the ramp looks across its side edge; street
+// (returns 0–4, about 66), two mixed pixels (5–6, 255) half-way to the street, three more
+// that the segmenter fits a line through (7–9, about 231), then the ramp's side face
+// (10–15, about 130) nearer than both.
+namespace {
+Eigen::VectorXd foot_ranges() {
+  return vec({2.765, 2.795, 2.830, 2.872, 2.990, 2.662, 2.677, 1.568, 1.557, 1.538, 1.369, 1.335, 1.310,
+              1.297, 1.262, 1.250});
+}
+Eigen::VectorXd foot_reflectivity() {
+  return vec({67, 66, 67, 66, 64, 255, 255, 225, 234, 234, 128, 128, 129, 129, 130, 130});
+}
+Eigen::VectorXi foot_labels() { return labels_of({0, 0, 0, 0, 0, -1, -1, 1, 1, 1, 2, 2, 2, 2, 2, 2}); }
+Filtered run_with_ranges(const Eigen::VectorXd& r, const Eigen::VectorXd& refl, const Eigen::VectorXi& labels,
+                         int max_run) {
+  MixedPixelParams p;
+  p.mixed_run_max_points = max_run;
+  Filtered f{ScanMask(labels.size()), {}};
+  f.stats = filter_mixed_pixels(r, refl, labels, p, f.keep);
+  return f;
+}
+}  // namespace
+
+TEST(MixedPixelFilter, ARunOfMixedPixelsBetweenTwoSurfacesIsRemoved) {
+  // The paper's filter keeps all five: 5–6 match the bright run beside them, and 7–9 are a
+  // segment.
+  const Filtered paper = run_with_ranges(foot_ranges(), foot_reflectivity(), foot_labels(), 0);
+  EXPECT_TRUE(paper.keep.all());
+  EXPECT_EQ(paper.stats.removed, 0);
+  const Filtered f = run_with_ranges(foot_ranges(), foot_reflectivity(), foot_labels(), 3);
+  for (int k = 0; k < 16; ++k) EXPECT_EQ(f.keep[k], k < 5 || k > 9) << "return " << k;
+  EXPECT_EQ(f.stats.removed, 5);
+  EXPECT_EQ(f.stats.isolated, 2);  // the segmenter's isolated returns only
+}
+
+TEST(MixedPixelFilter, AThinBrightObjectInFrontOfItsBackgroundIsKept) {
+  // A bright pole (180) three returns wide in front of darker ground (68) on both sides:
+  // brighter than both, but nearer than both, so no mixed pixel.
+  const Eigen::VectorXd r = vec({3.0, 3.01, 3.02, 3.03, 2.0, 2.0, 2.01, 3.06, 3.07, 3.08, 3.09});
+  const Eigen::VectorXd refl = vec({68, 68, 68, 68, 180, 182, 181, 68, 68, 68, 68});
+  const Eigen::VectorXi labels = labels_of({0, 0, 0, 0, 1, 1, 1, 2, 2, 2, 2});
+  EXPECT_TRUE(run_with_ranges(r, refl, labels, 3).keep.all());
+}
+
+TEST(MixedPixelFilter, ARunLongerThanTheLimitOrWithoutTwoNeighboursIsKept) {
+  // Four bright returns between the surfaces (five returns each): longer than a limit of 3.
+  const Eigen::VectorXd r = vec({3.0, 3.0, 3.0, 3.0, 3.0, 2.5, 2.5, 2.5, 2.5, 2.0, 2.0, 2.0, 2.0, 2.0});
+  const Eigen::VectorXd refl = vec({66, 66, 66, 66, 66, 240, 240, 240, 240, 130, 130, 130, 130, 130});
+  const Eigen::VectorXi labels = labels_of({0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 2});
+  EXPECT_TRUE(run_with_ranges(r, refl, labels, 3).keep.all());
+  EXPECT_FALSE(run_with_ranges(r, refl, labels, 4).keep.segment(5, 4).any());
+  // A gap on one side: that side is no neighbour, and the run is judged by nothing.
+  const Eigen::VectorXi gap = labels_of({0, 0, 0, 0, -2, 1, 1, 1, 1, 2, 2, 2, 2, 2});
+  EXPECT_TRUE(run_with_ranges(r, refl, gap, 4).keep.segment(5, 4).all());
+  // A neighbour no longer than the limit is no neighbour either: the run and it are judged
+  // against the segments beyond (here: the border, so nothing).
+  const Eigen::VectorXi short_left = labels_of({-1, -1, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 2});
+  EXPECT_TRUE(run_with_ranges(r, refl, short_left, 4).keep.segment(5, 4).all());
+}
+
+TEST(MixedPixelFilter, MixedPixelsCutIntoSeveralShortSegmentsAreAllRemoved) {
+  // Seen from 1.4 m beside the same ramp: street (60), three mixed pixels at 3.4–3.5 m
+  // (255), three more at 1.4 m (214), then the side face (135) at 1.1 m. Each short run
+  // shields the other from the paper's rule; judged against the long segments beyond, both go.
+  const Eigen::VectorXd r =
+      vec({4.00, 4.04, 4.08, 4.12, 3.37, 3.42, 3.50, 1.37, 1.39, 1.38, 1.09, 1.09, 1.07, 1.04});
+  const Eigen::VectorXd refl = vec({60, 60, 59, 59, 255, 255, 255, 215, 214, 213, 135, 135, 136, 136});
+  const Eigen::VectorXi labels = labels_of({0, 0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3, 3});
+  EXPECT_TRUE(run_with_ranges(r, refl, labels, 0).keep.all());
+  const Filtered f = run_with_ranges(r, refl, labels, 3);
+  for (int k = 0; k < 14; ++k) EXPECT_EQ(f.keep[k], k < 4 || k > 9) << "return " << k;
+}
+
+TEST(MixedPixelFilter, TheRunRuleNeedsTheRangesAndAValidLimit) {
+  ScanMask keep(16);
+  MixedPixelParams p;
+  p.mixed_run_max_points = 3;
+  EXPECT_THROW(filter_mixed_pixels(foot_reflectivity(), foot_labels(), p, keep), std::invalid_argument);
+  EXPECT_THROW(filter_mixed_pixels(vec({1.0, 2.0}), foot_reflectivity(), foot_labels(), p, keep),
+               std::invalid_argument);
+  p.mixed_run_max_points = -1;
+  EXPECT_THROW(validate(p), std::invalid_argument);
+}

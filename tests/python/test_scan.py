@@ -122,7 +122,7 @@ def test_defaults_are_the_spec_values():
     p = SegmenterParams()
     assert (p.range_sigma_m, p.process_sigma_m, p.gate, p.min_segment_points) == (0.010, 0.005, 3.84, 3)
     m = MixedPixelParams()
-    assert (m.reflectivity_threshold, m.use_segment_mean) == (60.0, True)
+    assert (m.reflectivity_threshold, m.use_segment_mean, m.mixed_run_max_points) == (60.0, True, 0)
 
 
 def test_empty_scan():
@@ -159,6 +159,10 @@ def test_empty_scan():
     (lambda: MixedPixelParams(reflectivity_threshold=-1.0), "reflectivity_threshold"),
     (lambda: MixedPixelParams(reflectivity_threshold="high"), "reflectivity_threshold"),
     (lambda: MixedPixelParams(use_segment_mean=1), "use_segment_mean"),
+    (lambda: MixedPixelParams(mixed_run_max_points=-1), "mixed_run_max_points"),
+    (lambda: MixedPixelParams(mixed_run_max_points=2.5), "mixed_run_max_points"),
+    (lambda: MixedPixelParams(mixed_run_max_points=True), "mixed_run_max_points"),
+    (lambda: MixedPixelParams(mixed_run_max_points=181), "mixed_run_max_points"),
 ])
 def test_bad_arguments_are_value_errors_naming_the_argument(call, name):
     with pytest.raises(ValueError, match=name):

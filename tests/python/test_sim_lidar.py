@@ -272,3 +272,39 @@ def test_the_native_device_model_matches_the_numpy_one(params, cast):
             np.testing.assert_array_equal(g, w, err_msg=name)
         seen |= [got.valid.any(), (~got.valid).any(), got.mixed.any()]
     assert seen.all()
+
+
+def test_runs_of_mixed_pixels_seen_across_an_open_ramp_side_are_removed():
+    # Benchmark world 23012616 (steep_ramp, docs/route.md): the robot drives beside a 15.6°
+    # ramp with open sides and looks across its side edge toward the ramp's foot. Beams
+    # that graze the edge are mixed pixels between the edge and the street beyond, several
+    # in a row, and the paper's filter (isolated returns only) keeps them: 5–10 cm above
+    # the street at the foot, where Eq. 14 keeps them for good. MixedPixelParams'
+    # mixed_run_max_points removes them (docs/scan-preprocessing.md, "Runs of mixed pixels").
+    from dataclasses import replace
+
+    from ptinav.core import MixedPixelParams, preprocess_scan
+    from ptinav.sim import Ramp
+
+    t = scene(Ramp(center=(3.83, 7.79), size=(4.69, 2.9), rise=1.31, yaw_deg=90.0, reflectivity=0.55),
+              size=(7.6, 13.4), reflectivity=0.45)
+    start = Pose(1.4, 7.7, AXLE, 0.0, 0.0, math.radians(-88.0))
+
+    def high_returns_on_the_foot(mixed_run_max_points):
+        lidar = Lms200Model(t, seed=7)
+        params = MixedPixelParams(mixed_run_max_points=mixed_run_max_points)
+        high = 0
+        for y in np.arange(7.70, 7.30, -0.01):  # driving south beside the ramp's west side
+            for pitch in (0.0, 0.01):
+                pose = replace(start, y=float(y), pitch=pitch)
+                s = lidar.scan(pose)
+                keep = preprocess_scan(s.ranges, s.reflectivity, s.valid, math.radians(1.0),
+                                       mixed_pixel=params).keep
+                pts = scan_to_points(s.ranges[keep], lms_bearings()[keep], pose, MOUNT)
+                foot = (pts[:, 0] > 2.45) & (pts[:, 0] < 5.2) & (pts[:, 1] > 4.8) & (pts[:, 1] < 5.6)
+                h = np.array([t.height(x, y) for x, y in pts[foot, :2]])
+                high += int(np.sum(pts[foot, 2] - h > 0.03))
+        return high
+
+    assert high_returns_on_the_foot(0) >= 10  # the paper's filter alone
+    assert high_returns_on_the_foot(4) == 0

@@ -93,21 +93,32 @@ class MixedPixelParams:
     use_segment_mean : bool
         Compare with the neighbouring segment's mean reflectivity (default True);
         False compares with the segment's return nearest to the isolated one.
+    mixed_run_max_points : int
+        Runs of mixed pixels (docs/scan-preprocessing.md, "Runs of mixed pixels"): a
+        segment of at most this many returns that reflects more than both neighbouring
+        segments by over ``reflectivity_threshold`` and lies between them in range is
+        judged as isolated returns. 0 (default): off, the paper's filter alone.
     """
 
     reflectivity_threshold: float = 60.0
     use_segment_mean: bool = True
+    mixed_run_max_points: int = 0
 
     def __post_init__(self) -> None:
         number("MixedPixelParams.reflectivity_threshold", self.reflectivity_threshold, minimum=0.0)
         if not isinstance(self.use_segment_mean, (bool, np.bool_)):
             raise ValueError(
                 f"MixedPixelParams.use_segment_mean: must be a bool, got {self.use_segment_mean!r}")
+        m = self.mixed_run_max_points
+        if isinstance(m, (bool, np.bool_)) or not isinstance(m, (int, np.integer)) or not 0 <= m <= 180:
+            raise ValueError(
+                f"MixedPixelParams.mixed_run_max_points: must be an integer in [0, 180], got {m!r}")
 
     def _native(self) -> _core._MixedPixelParams:
         p = _core._MixedPixelParams()
         p.reflectivity_threshold = float(self.reflectivity_threshold)
         p.use_segment_mean = bool(self.use_segment_mean)
+        p.mixed_run_max_points = int(self.mixed_run_max_points)
         return p
 
 
