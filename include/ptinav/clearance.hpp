@@ -14,8 +14,8 @@
 ///     square, already envelopes the body, its r) and its patch is unknown (fewer than
 ///     N_min seen cells: unseen is not free) or the robot standing on it with yaw ρ would
 ///     roll or pitch more than `max_slope_deg` (Eq. 15, exact form);
-///   - or it lies within `body_half_width_m + safety_margin_m − l·cell` of the path (so
-///     that the patches see everything under the body and d_s beyond it) and a small
+///   - or it lies within `body_half_width_m + safety_margin_m` of the path (patch centres
+///     anywhere under the body and d_s beyond it; docs/clearance.md) and a small
 ///     patch around it (`roughness_patch_half_size`,
 ///     5 × 5 cells) is rough beyond `max_roughness_mm2` (σ/N of Eq. 16: the residual the
 ///     plane leaves, whatever the slope): a step of about 5 cm. The small patch tells a
