@@ -153,7 +153,7 @@ class SteadyRateClock:
     A packet can arrive late, never early. A busy host reads a serial port in bursts:
     the packets that waited in its buffer come in one read, and all carry that read's
     late arrival time. Dated so, a gyro's rates are integrated over the wrong intervals
-    (docs/devices.md, "Gyro"). So the packets of one read are dated back from its arrival
+    (docs/devices.md, "Rate gyro"). So the packets of one read are dated back from its arrival
     at the device's period T, the last of them at the arrival. A packet that comes alone
     in its read keeps its arrival time, so a device that really pauses is dated as it
     sends.

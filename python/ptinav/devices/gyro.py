@@ -40,7 +40,7 @@ class GyroSample:
         ``time.monotonic()`` when the packet was sent [s]: its arrival, or for a packet
         that came in a burst, dated back at the stream's period
         (:class:`ptinav.devices.clock.SteadyRateClock`); never later than ``t_arrival``
-        (docs/devices.md, "Gyro").
+        (docs/devices.md, "Rate gyro").
     rates_radps : numpy.ndarray, shape (3,)
         Body angular rates about REP-103 x (forward), y (left), z (up) [rad/s].
     accel_g_sensor : numpy.ndarray or None
