@@ -30,8 +30,8 @@ import textwrap
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Dict, Literal, Mapping, Optional, Tuple, Type, Union
 
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, StrictInt,
-                      StrictStr, ValidationError, create_model, model_validator)
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, StrictStr,
+                      ValidationError, create_model, model_validator)
 from pydantic_core import PydanticCustomError
 
 from ptinav import tomlfile

@@ -9,7 +9,6 @@ import random
 import struct
 
 import numpy as np
-import pytest
 
 from ptinav.devices.gyro import CrossbowVG700
 from ptinav.devices.lms200 import LMS200

@@ -381,7 +381,10 @@ def test_p3dx_emulator_restarts_the_handshake_on_an_out_of_sequence_sync(emulato
 # --- gyro -------------------------------------------------------------------------------
 def test_gyro_streams_rep103_body_rates_from_the_callback(emulators):
     t0 = time.monotonic()
-    rates = lambda: (0.1, -0.2, 0.3 * math.sin(time.monotonic() - t0))
+
+    def rates():
+        return (0.1, -0.2, 0.3 * math.sin(time.monotonic() - t0))
+
     emu = emulators(VG700Emulator, rates)
     with CrossbowVG700(emu.port) as g:
         assert emu.mode == "scaled" and emu.continuous

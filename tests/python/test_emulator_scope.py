@@ -15,8 +15,7 @@ import pytest
 from ptinav import p3dx_geometry as geometry
 from ptinav.protocols import arcos as ar
 from ptinav.protocols import lms200 as lms
-from ptinav.emulators.p3dx import P3DXEmulator, P3DXState
-from ptinav.emulators.pty import PtyLink
+from ptinav.emulators.p3dx import P3DXEmulator
 from ptinav.sim.robot import P3dxModel, P3dxParams
 from ptinav.sim.terrain import Terrain
 

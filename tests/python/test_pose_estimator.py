@@ -46,8 +46,8 @@ def test_single_and_batch_samples_agree():
     left, right = rng.uniform(0, 0.05, 20), rng.uniform(0, 0.05, 20)
     for t, w in zip(tg, rates):
         a.add_gyro(float(t), w)
-    for t, l, r in zip(te, left, right):
-        a.add_encoders(float(t), float(l), float(r))
+    for t, dl, dr in zip(te, left, right):
+        a.add_encoders(float(t), float(dl), float(dr))
     b.add_gyro_samples(tg, rates)
     b.add_encoder_samples(te, left, right)
     assert a.pose == b.pose

@@ -2,7 +2,6 @@
 traversability grid (ptinav.ros.codec, .params, .grids; docs/ros.md). Needs rosbags (the
 ``ros`` extra)."""
 
-import math
 import os
 
 import numpy as np

@@ -9,7 +9,6 @@ docs/terrain-map.md states every rule and default.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass, fields
 
 import numpy as np

@@ -160,7 +160,10 @@ class VG700Emulator(DeviceEmulator):
         if self.mode == "voltage":
             volts_w = 2.5 + 2.0 * np.degrees(w_sensor) / self.rate_range_dps
             volts_a = 2.5 + 2.0 * acc / self.accel_range_g
-            counts = lambda v: tuple(int(x) for x in np.clip(np.rint(v * 4096 / 5.0), 0, 4095))
+
+            def counts(v):
+                return tuple(int(x) for x in np.clip(np.rint(v * 4096 / 5.0), 0, 4095))
+
             pkt = vg.VgPacket("voltage", counts(volts_w), counts(volts_a), temp, timer)
         else:
             rates = tuple(int(x) for x in vg.rate_counts(np.degrees(w_sensor), self.rate_range_dps))

@@ -25,7 +25,6 @@ import math
 import queue
 import signal
 import threading
-import time
 from typing import Callable, List, Optional, Tuple
 
 import numpy as np

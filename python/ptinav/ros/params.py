@@ -22,12 +22,11 @@ accepted as well.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Mapping, Optional, Tuple, Union
+from typing import Any, Mapping, Union
 
 from ptinav.config import Config, ConfigError, config_from_dict
 
