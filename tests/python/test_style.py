@@ -39,31 +39,40 @@ def tools() -> dict:
 
 
 def _format_sh(tools: dict, *args) -> subprocess.CompletedProcess:
-    return subprocess.run(["bash", str(FORMAT_SH), *map(str, args)], cwd=ROOT, env={**os.environ, **tools},
-                          capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        ["bash", str(FORMAT_SH), *map(str, args)],
+        cwd=ROOT,
+        env={**os.environ, **tools},
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 def _versions(tools: dict) -> str:
-    return "; ".join(subprocess.run([path, "--version"], capture_output=True, text=True).stdout.strip()
-                     for path in tools.values())
+    return "; ".join(
+        subprocess.run([path, "--version"], capture_output=True, text=True).stdout.strip()
+        for path in tools.values()
+    )
 
 
 def test_the_sources_pass_ruff_and_clang_format(tools):
     r = _format_sh(tools, "--check")
     assert r.returncode == 0, (
         "the sources fail the lint or format checks; `bash scripts/format.sh` fixes the layout and "
-        f"the import order, the rest needs a hand fix (tools: {_versions(tools)}):\n{r.stdout}{r.stderr}")
+        f"the import order, the rest needs a hand fix (tools: {_versions(tools)}):\n{r.stdout}{r.stderr}"
+    )
 
 
 # The files of the check below: what each one breaks.
 _SAMPLES = {
     "clean.py": "import os\n\nprint(os.sep)\n",
-    "unused_import.py": "import os\n\nprint(1)\n",                 # F401
+    "unused_import.py": "import os\n\nprint(1)\n",  # F401
     "unsorted_imports.py": "import sys\nimport os\n\nprint(os.sep, sys.argv)\n",  # I001
-    "unformatted.py": "x = {  'a':1 }\nprint(x)\n",                 # layout
+    "unformatted.py": "x = {  'a':1 }\nprint(x)\n",  # layout
     "clean.cpp": "int f() { return 1; }\n",
-    "unformatted.cpp": "int  f( ){return 1;}\n",                   # layout
-    "unformatted.hpp": "#pragma once\nint g( );\n",                # layout
+    "unformatted.cpp": "int  f( ){return 1;}\n",  # layout
+    "unformatted.hpp": "#pragma once\nint g( );\n",  # layout
 }
 _OFFENDING = sorted(set(_SAMPLES) - {"clean.py", "clean.cpp"})
 
