@@ -10,7 +10,7 @@ project(ptinav VERSION ${PTINAV_VERSION} LANGUAGES CXX)
 # Build switches (see README "Development").
 option(PTINAV_BUILD_PYTHON "Build the pybind11 extension ptinav._core" ON)
 option(PTINAV_BUILD_TESTS "Build the GoogleTest executables (never part of a wheel)" OFF)
-option(PTINAV_BUILD_BENCHMARKS "Build the C++ micro-benchmarks" OFF)
+option(PTINAV_BUILD_BENCHMARKS "Build the Google Benchmark micro-benchmarks in bench/ (never in CI or a wheel)" OFF)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -73,5 +73,23 @@ if(PTINAV_BUILD_TESTS)
     endif()
     target_compile_options(${test_name} PRIVATE -Wall -Wextra)
     gtest_discover_tests(${test_name} DISCOVERY_TIMEOUT 60)
+  endforeach()
+endif()
+
+# --- Google Benchmark: the navigation cycle's stages (docs/development.md, "Benchmarks") --
+# Benchmarks are not tests: ctest does not run them and nothing asserts a time.
+if(PTINAV_BUILD_BENCHMARKS)
+  find_package(benchmark CONFIG QUIET)
+  if(NOT benchmark_FOUND)
+    message(FATAL_ERROR
+      "PTINAV_BUILD_BENCHMARKS=ON needs Google Benchmark: install the Debian package "
+      "libbenchmark-dev (sudo apt-get install libbenchmark-dev), or set benchmark_DIR")
+  endif()
+  file(GLOB PTINAV_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/bench_*.cpp)
+  foreach(bench_source ${PTINAV_BENCH_SOURCES})
+    get_filename_component(bench_name ${bench_source} NAME_WE)
+    add_executable(${bench_name} ${bench_source})
+    target_link_libraries(${bench_name} PRIVATE ptinav_core benchmark::benchmark)
+    target_compile_options(${bench_name} PRIVATE -Wall -Wextra)
   endforeach()
 endif()

@@ -10,8 +10,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 
 #: What a citation may point into, besides the paper and the manuals.
-SOURCE_DIRS = ("python", "cpp", "include", "docs", "tests", "scripts", ".ci")
-SOURCE_FILES = ("README.md", "CMakeLists.txt", "pyproject.toml")
+SOURCE_DIRS = ("python", "cpp", "include", "docs", "tests", "scripts", ".ci", "bench")
+SOURCE_FILES = ("README.md", "CMakeLists.txt", "pyproject.toml", ".clang-format")
 TEXT_SUFFIXES = {".py", ".hpp", ".cpp", ".h", ".md", ".toml", ".txt", ".cmake", ".sh", ".yml",
                  ".yaml", ".cfg", ".ini", ".json", ".in"}
 SKIP_PARTS = {"__pycache__", ".pytest_cache", "build", ".venv"}
