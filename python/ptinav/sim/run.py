@@ -191,7 +191,6 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     if tap is not None:
         tap.start(robot.t, start_n, nav)
     ticks_per_m = robot.params.ticks_per_m
-    k_scans = nav.k_scans
     beams = nav_params.scan.beams
     # Encoder travel since the last sample [m]: tick differences over ticks per metre, in
     # Python floats (the samples come a few per cycle).
