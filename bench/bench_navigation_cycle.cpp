@@ -24,13 +24,12 @@ namespace {
 
 using namespace ptinav;
 
-constexpr double kGroundZ = -0.1;           // ground below the body origin [m]
-constexpr double kCurbX = 3.0;              // the curb's face [m]
-constexpr double kCurbHeight = 0.12;        // [m]
-constexpr double kMaxRange = 8.0;           // returns beyond count as no echo [m]
-constexpr double kScanPeriod = 1.0 / 75.0;  // LMS 200 at 75 Hz [s]
-constexpr double kOdometryPeriod = 0.01;    // gyro and encoders at 100 Hz [s]
-constexpr double kSpeed = 0.3;              // [m/s]
+constexpr double kGroundZ = -0.1;         // ground below the body origin [m]
+constexpr double kCurbX = 3.0;            // the curb's face [m]
+constexpr double kCurbHeight = 0.12;      // [m]
+constexpr double kMaxRange = 8.0;         // returns beyond count as no echo [m]
+constexpr double kOdometryPeriod = 0.01;  // gyro and encoders at 100 Hz [s]
+constexpr double kSpeed = 0.3;            // [m/s]
 
 /// Range of the beam at `bearing` from `pose` in the curb world, 0 for no echo.
 double cast(const Pose& pose, const MountParams& mount, double bearing) {
@@ -76,8 +75,9 @@ struct Window {
 Window window_after_approach(const NavigationParams& p) {
   TerrainMap map(p.map);
   Pose previous;
-  for (int n = 0; n * kSpeed * kScanPeriod <= 1.0; ++n) {
-    const Pose pose{n * kSpeed * kScanPeriod, 0.0, 0.0, 0.0, 0.0, 0.0};
+  const double step = kSpeed * p.scan.scan_period_s;
+  for (int n = 0; n * step <= 1.0; ++n) {
+    const Pose pose{n * step, 0.0, 0.0, 0.0, 0.0, 0.0};
     const Scan s = scan_from(p, pose);
     map.register_scan(pose, n == 0 ? pose : previous, p.mount, s.ranges, s.bearings, s.valid);
     previous = pose;
@@ -199,7 +199,7 @@ void BM_NavigationCycle(benchmark::State& state) {
     }
     cycles_in_drive = (cycles_in_drive + 1) % 60;
     for (int s = 0; s < k; ++s) {
-      t += kScanPeriod;
+      t += p.scan.scan_period_s;
       while (odo_t + kOdometryPeriod <= t + 1e-12) {
         odo_t += kOdometryPeriod;
         cycle.add_gyro(odo_t, Eigen::Vector3d::Zero());
