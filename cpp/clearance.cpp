@@ -33,7 +33,8 @@ void validate(const ClearanceParams& p) {
   require(p.roughness_patch_half_size >= 1 && p.roughness_patch_half_size <= 8, "roughness_patch_half_size",
           "must lie in [1, 8] cells");
   require(finite_in(p.start_clear_length_m, 0.0, 20.0), "start_clear_length_m", "must lie in [0, 20] m");
-  require(finite_in(p.start_clear_half_width_m, 0.0, 5.0), "start_clear_half_width_m", "must lie in [0, 5] m");
+  require(finite_in(p.start_clear_half_width_m, 0.0, 5.0), "start_clear_half_width_m",
+          "must lie in [0, 5] m");
 }
 
 bool ClearZone::contains(double x, double y) const {
@@ -46,23 +47,31 @@ bool ClearZone::contains(double x, double y) const {
 
 Clearance::Clearance(const ClearanceParams& params, int sectors, int window_size, int patch_half_size,
                      double cell_size_m)
-    : params_(params), sectors_(sectors), ws_(window_size), half_patch_(patch_half_size), cell_(cell_size_m),
+    : params_(params),
+      sectors_(sectors),
+      ws_(window_size),
+      half_patch_(patch_half_size),
+      cell_(cell_size_m),
       small_((validate(params), params.roughness_patch_half_size)) {
   if (sectors < 1 || window_size < 3 || patch_half_size < 1 || !(cell_size_m > 0.0)) {
     throw std::invalid_argument("Clearance: bad window geometry");
   }
   if (params_.enabled && params_.roughness_patch_half_size > patch_half_size) {
     throw std::invalid_argument(
-        "NavigationParams.clearance.roughness_patch_half_size: must not exceed traversability.patch_half_size");
+        "NavigationParams.clearance.roughness_patch_half_size: must not exceed "
+        "traversability.patch_half_size");
   }
   const int half = ws_ / 2;
   // The corridor must stay inside the window.
   const double reach = half * cell_;
   if (params_.enabled &&
-      params_.lookahead_m + std::max({params_.body_half_width_m, params_.body_front_m, params_.seen_half_width_m}) +
-              params_.safety_margin_m > reach) {
-    throw std::invalid_argument("NavigationParams.clearance.lookahead_m: the corridor (plus the body) leaves the window, " +
-                                std::to_string(reach) + " m from the RGC");
+      params_.lookahead_m +
+              std::max({params_.body_half_width_m, params_.body_front_m, params_.seen_half_width_m}) +
+              params_.safety_margin_m >
+          reach) {
+    throw std::invalid_argument(
+        "NavigationParams.clearance.lookahead_m: the corridor (plus the body) leaves the window, " +
+        std::to_string(reach) + " m from the RGC");
   }
   cells_.assign(sectors_, {});
   reach_.assign(sectors_, {});
@@ -81,7 +90,8 @@ Clearance::Clearance(const ClearanceParams& params, int sectors, int window_size
     for (double a = 0.0; a <= params_.lookahead_m + 1e-9; a += ds) {
       for (double b = -band_w; b <= band_w + 1e-9; b += ds) {
         const double x = a * c - b * s, y = a * s + b * c;
-        const int dc = static_cast<int>(std::lround(x / cell_)), dr = static_cast<int>(std::lround(y / cell_));
+        const int dc = static_cast<int>(std::lround(x / cell_)),
+                  dr = static_cast<int>(std::lround(y / cell_));
         if (dc == 0 && dr == 0) continue;  // the RGC: the robot stands there already
         const bool core = std::abs(b) <= core_w + 1e-9;
         const bool body = std::abs(b) <= rough_w + 1e-9;
@@ -105,7 +115,8 @@ Clearance::Clearance(const ClearanceParams& params, int sectors, int window_size
     for (double a = 0.0; a <= params_.lookahead_m + front + 1e-9; a += ds) {
       for (double b = -seen_w; b <= seen_w + 1e-9; b += ds) {
         const double x = a * c - b * s, y = a * s + b * c;
-        const int dc = static_cast<int>(std::lround(x / cell_)), dr = static_cast<int>(std::lround(y / cell_));
+        const int dc = static_cast<int>(std::lround(x / cell_)),
+                  dr = static_cast<int>(std::lround(y / cell_));
         const double at = std::max(0.0, a - front);
         auto key = std::make_pair(dr + half, dc + half);
         auto it = swept.find(key);
@@ -134,8 +145,7 @@ double Clearance::corridor_heading_rad(int k) const { return (k + 0.5) * (kTwoPi
 
 void Clearance::compute(const Eigen::Ref<const GridD>& elevation, const Eigen::Ref<const GridU8>& seen,
                         const PatchFitter& fitter, int min_count, bool conventional, double rgc_x_m,
-                        double rgc_y_m, double goal_distance_m, const ClearZone& zone,
-                        ClearanceResult& out) {
+                        double rgc_y_m, double goal_distance_m, const ClearZone& zone, ClearanceResult& out) {
   const ClearanceParams& p = params_;
   out.free_m.assign(sectors_, p.lookahead_m);
   out.blocked.assign(sectors_, 0);
@@ -223,7 +233,8 @@ void Clearance::compute(const Eigen::Ref<const GridD>& elevation, const Eigen::R
   if (!p.check_pivot) return;
   for (const Reach& cell : pivot_rough_) {
     const int i = cell.r * ws_ + cell.c;
-    if (small_cnt[i] >= small_min && std::isfinite(res[i]) && res[i] * 1e6 / small_cnt[i] > p.max_roughness_mm2) {
+    if (small_cnt[i] >= small_min && std::isfinite(res[i]) &&
+        res[i] * 1e6 / small_cnt[i] > p.max_roughness_mm2) {
       out.pivot_free = false;
       out.pivot_reason = kStep;
       return;

@@ -18,8 +18,7 @@ struct SegmentReflectivity {
 };
 
 SegmentReflectivity summarise(const Eigen::Ref<const Eigen::VectorXd>& refl,
-                              const Eigen::Ref<const Eigen::VectorXi>& labels,
-                              Eigen::Index start) {
+                              const Eigen::Ref<const Eigen::VectorXi>& labels, Eigen::Index start) {
   const Eigen::Index n = labels.size();
   const int label = labels[start];
   double sum = 0.0;
@@ -37,8 +36,7 @@ SegmentReflectivity summarise(const Eigen::Ref<const Eigen::VectorXd>& refl,
 
 void validate(const MixedPixelParams& p) {
   if (!std::isfinite(p.reflectivity_threshold) || p.reflectivity_threshold < 0.0) {
-    throw std::invalid_argument(
-        "MixedPixelParams.reflectivity_threshold: must be a finite number >= 0");
+    throw std::invalid_argument("MixedPixelParams.reflectivity_threshold: must be a finite number >= 0");
   }
   if (p.mixed_run_max_points < 0 || p.mixed_run_max_points > 180) {
     throw std::invalid_argument("MixedPixelParams.mixed_run_max_points: must lie in [0, 180] returns");
@@ -52,8 +50,7 @@ void check_inputs(const Eigen::Ref<const Eigen::VectorXd>& reflectivity,
                   const Eigen::Ref<ScanMask>& keep) {
   const Eigen::Index n = labels.size();
   if (reflectivity.size() != n || keep.size() != n) {
-    throw std::invalid_argument(
-        "filter_mixed_pixels: reflectivity, labels and keep differ in length");
+    throw std::invalid_argument("filter_mixed_pixels: reflectivity, labels and keep differ in length");
   }
   validate(params);
   for (Eigen::Index i = 0; i < n; ++i) {

@@ -30,8 +30,7 @@ void validate(const NavigationParams& p) {
   if (!std::isfinite(s.first_bearing_rad)) fail("scan.first_bearing_rad: must be finite");
   if (!(s.scan_period_s > 0.0) || !std::isfinite(s.scan_period_s))
     fail("scan.scan_period_s: must be finite and > 0");
-  if (s.first_used_beam < 0 || s.last_used_beam >= s.beams ||
-      s.last_used_beam - s.first_used_beam < 2)
+  if (s.first_used_beam < 0 || s.last_used_beam >= s.beams || s.last_used_beam - s.first_used_beam < 2)
     fail("scan.first_used_beam/last_used_beam: need 0 <= first, first + 2 <= last < beams");
   if (std::abs(p.segmenter.angular_step_rad - s.angular_step_rad) > 1e-12)
     fail("segmenter.angular_step_rad: must equal scan.angular_step_rad");
@@ -43,8 +42,7 @@ void validate(const NavigationParams& p) {
   validate(p.steering);
   validate(p.search);
   validate(p.route);
-  if (p.steering.sectors != p.histogram.sectors)
-    fail("steering.sectors: must equal histogram.sectors");
+  if (p.steering.sectors != p.histogram.sectors) fail("steering.sectors: must equal histogram.sectors");
 }
 
 NavigationCycle::NavigationCycle(const NavigationParams& params)
@@ -56,7 +54,8 @@ NavigationCycle::NavigationCycle(const NavigationParams& params)
                  params.traversability.patch_half_size, params.map.cell_size_m),
       steering_(params.steering),
       search_(params.search),
-      route_(params.route, params.clearance, params.map.cell_size_m, small_patch_min_count(params.clearance)) {
+      route_(params.route, params.clearance, params.map.cell_size_m,
+             small_patch_min_count(params.clearance)) {
   const ScanLayout& s = params_.scan;
   const int used = s.last_used_beam - s.first_used_beam + 1;
   bearings_.resize(used);
@@ -118,8 +117,8 @@ CycleResult NavigationCycle::run(const Eigen::Ref<const Eigen::VectorXd>& scan_t
   if (k_scans < 1) throw std::invalid_argument("NavigationCycle::run: no scans");
   if (ranges_m.rows() != k_scans || reflectivity.rows() != k_scans || valid.rows() != k_scans ||
       ranges_m.cols() != s.beams || reflectivity.cols() != s.beams || valid.cols() != s.beams) {
-    throw std::invalid_argument("NavigationCycle::run: scans must be K x " +
-                                std::to_string(s.beams) + " with K = len(scan_times)");
+    throw std::invalid_argument("NavigationCycle::run: scans must be K x " + std::to_string(s.beams) +
+                                " with K = len(scan_times)");
   }
   for (Eigen::Index k = 0; k < k_scans; ++k) {
     if (!std::isfinite(scan_times_s[k]) || (k > 0 && scan_times_s[k] <= scan_times_s[k - 1])) {

@@ -48,7 +48,9 @@ int sector_of_offset(double dx, double dy, int sectors) {
 }
 
 PolarHistogram::PolarHistogram(const PolarHistogramParams& params, const TraversabilityParams& ti_params)
-    : params_(params), ti_params_(ti_params), fitter_(ti_params.patch_half_size < 1 ? 1 : ti_params.patch_half_size) {
+    : params_(params),
+      ti_params_(ti_params),
+      fitter_(ti_params.patch_half_size < 1 ? 1 : ti_params.patch_half_size) {
   validate(params_);
   validate(ti_params_);
   const int ws = params_.window_size, half = ws / 2, n = params_.sectors;
@@ -107,13 +109,17 @@ void PolarHistogram::compute(const Eigen::Ref<const GridD>& elevation, const Eig
   const int ws = params_.window_size;
   const int g = static_cast<int>(elevation.rows());
   if (elevation.cols() != g) throw std::invalid_argument("PolarHistogram::compute: the grid must be square");
-  if (g % 2 == 0) throw std::invalid_argument("PolarHistogram::compute: the grid side must be odd (the RGC is its centre cell)");
+  if (g % 2 == 0)
+    throw std::invalid_argument(
+        "PolarHistogram::compute: the grid side must be odd (the RGC is its centre cell)");
   if (g < ws) {
     throw std::invalid_argument("PolarHistogram::compute: the grid (" + std::to_string(g) +
                                 " cells) is smaller than the window (" + std::to_string(ws) + ")");
   }
-  if (seen.rows() != g || seen.cols() != g) throw std::invalid_argument("PolarHistogram::compute: seen differs in shape");
-  if (h.size() != params_.sectors) throw std::invalid_argument("PolarHistogram::compute: h must have `sectors` entries");
+  if (seen.rows() != g || seen.cols() != g)
+    throw std::invalid_argument("PolarHistogram::compute: seen differs in shape");
+  if (h.size() != params_.sectors)
+    throw std::invalid_argument("PolarHistogram::compute: h must have `sectors` entries");
   if (!(cell_size_m > 0.0) || !std::isfinite(cell_size_m)) {
     throw std::invalid_argument("PolarHistogram::compute: cell_size_m must be finite and > 0");
   }
@@ -126,7 +132,8 @@ void PolarHistogram::compute(const Eigen::Ref<const GridD>& elevation, const Eig
   // Eq. 16 of every window cell at the heading ρ_k of its own sector (per-cell tables).
   evaluate_traversability(fitter_, cos_cell_.data(), sin_cell_.data(), ti_params_, ti_.data());
   ti_(ws / 2, ws / 2) = kNaN;  // the RGC itself is not part of the histogram
-  if (std::isnan(max_distance_m)) throw std::invalid_argument("PolarHistogram::compute: max_distance_m is NaN");
+  if (std::isnan(max_distance_m))
+    throw std::invalid_argument("PolarHistogram::compute: max_distance_m is NaN");
   sum_sectors(ti_.data(), h, cell_size_m, max_distance_m / cell_size_m);
 }
 
@@ -136,7 +143,8 @@ void PolarHistogram::accumulate(const Eigen::Ref<const GridD>& ti_window, double
   if (ti_window.rows() != ws || ti_window.cols() != ws) {
     throw std::invalid_argument("PolarHistogram::accumulate: ti_window must be window_size × window_size");
   }
-  if (h.size() != params_.sectors) throw std::invalid_argument("PolarHistogram::accumulate: h must have `sectors` entries");
+  if (h.size() != params_.sectors)
+    throw std::invalid_argument("PolarHistogram::accumulate: h must have `sectors` entries");
   if (!(cell_size_m > 0.0) || !std::isfinite(cell_size_m)) {
     throw std::invalid_argument("PolarHistogram::accumulate: cell_size_m must be finite and > 0");
   }

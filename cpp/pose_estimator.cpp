@@ -59,9 +59,8 @@ void PoseEstimator::require_started(const char* who) const {
 }
 
 void PoseEstimator::reset(const Pose& pose, double t_s) {
-  if (!(std::isfinite(t_s) && std::isfinite(pose.x) && std::isfinite(pose.y) &&
-        std::isfinite(pose.z) && std::isfinite(pose.roll) && std::isfinite(pose.pitch) &&
-        std::isfinite(pose.yaw))) {
+  if (!(std::isfinite(t_s) && std::isfinite(pose.x) && std::isfinite(pose.y) && std::isfinite(pose.z) &&
+        std::isfinite(pose.roll) && std::isfinite(pose.pitch) && std::isfinite(pose.yaw))) {
     throw std::invalid_argument("PoseEstimator::reset: pose and time must be finite");
   }
   started_ = true;
@@ -89,8 +88,8 @@ void PoseEstimator::add_gyro(double t_s, const Eigen::Vector3d& body_rate_rad_s)
   }
   if (!(t_s > gyro_t_)) {
     throw std::invalid_argument("PoseEstimator::add_gyro: timestamp " + std::to_string(t_s) +
-                                " s is not after the previous gyro sample (" +
-                                std::to_string(gyro_t_) + " s)");
+                                " s is not after the previous gyro sample (" + std::to_string(gyro_t_) +
+                                " s)");
   }
   // Rate linear between the previous sample and this one; the first interval after a
   // reset holds this sample's rate.
@@ -124,10 +123,9 @@ void PoseEstimator::add_encoders(double t_s, double left_m, double right_m) {
     throw std::invalid_argument("PoseEstimator::add_encoders: time and travel must be finite");
   }
   if (!(t_s > enc_t_)) {
-    throw std::invalid_argument("PoseEstimator::add_encoders: timestamp " +
-                                std::to_string(t_s) +
-                                " s is not after the previous encoder sample (" +
-                                std::to_string(enc_t_) + " s)");
+    throw std::invalid_argument("PoseEstimator::add_encoders: timestamp " + std::to_string(t_s) +
+                                " s is not after the previous encoder sample (" + std::to_string(enc_t_) +
+                                " s)");
   }
   const double ds = 0.5 * (left_m + right_m);
   const Attitude a = attitude_at(enc_t_, nullptr);
@@ -153,12 +151,10 @@ void PoseEstimator::prune() {
   // than the horizon so that the horizon itself interpolates. A stream that stalls is
   // bounded by kMaxHistorySamples instead.
   const double cutoff = std::min(gyro_t_, enc_t_) - params_.history_s;
-  while (attitudes_.size() > 2 &&
-         (attitudes_[1].t <= cutoff || attitudes_.size() > kMaxHistorySamples)) {
+  while (attitudes_.size() > 2 && (attitudes_[1].t <= cutoff || attitudes_.size() > kMaxHistorySamples)) {
     attitudes_.pop_front();
   }
-  while (positions_.size() > 2 &&
-         (positions_[1].t <= cutoff || positions_.size() > kMaxHistorySamples)) {
+  while (positions_.size() > 2 && (positions_[1].t <= cutoff || positions_.size() > kMaxHistorySamples)) {
     positions_.pop_front();
   }
 }
@@ -184,8 +180,7 @@ PoseEstimator::Attitude PoseEstimator::attitude_at(double t, PoseQuery* status) 
   if (t > last.t) {
     const double dt = std::min(t - last.t, params_.max_extrapolation_s);
     if (status != nullptr) {
-      *status = (t - last.t <= params_.max_extrapolation_s) ? PoseQuery::kExtrapolated
-                                                             : PoseQuery::kAfter;
+      *status = (t - last.t <= params_.max_extrapolation_s) ? PoseQuery::kExtrapolated : PoseQuery::kAfter;
     }
     if (dt <= 0.0) return last;
     // Hold the newest body rate through the kinematic equations (first order).
@@ -200,8 +195,7 @@ PoseEstimator::Attitude PoseEstimator::attitude_at(double t, PoseQuery* status) 
   const Attitude& b = *it;
   const Attitude& a = *(it - 1);
   const double f = (t - a.t) / (b.t - a.t);
-  return Attitude{t, wrap_pi(a.roll + f * angle_diff(b.roll, a.roll)),
-                  a.pitch + f * (b.pitch - a.pitch),
+  return Attitude{t, wrap_pi(a.roll + f * angle_diff(b.roll, a.roll)), a.pitch + f * (b.pitch - a.pitch),
                   wrap_2pi(a.yaw + f * angle_diff(b.yaw, a.yaw))};
 }
 
@@ -215,8 +209,7 @@ Eigen::Vector3d PoseEstimator::position_at(double t, PoseQuery* status) const {
   if (t > last.t) {
     const double dt = std::min(t - last.t, params_.max_extrapolation_s);
     if (status != nullptr) {
-      *status = (t - last.t <= params_.max_extrapolation_s) ? PoseQuery::kExtrapolated
-                                                             : PoseQuery::kAfter;
+      *status = (t - last.t <= params_.max_extrapolation_s) ? PoseQuery::kExtrapolated : PoseQuery::kAfter;
     }
     if (dt <= 0.0 || positions_.size() < 2) return last.p;
     // The velocity of the newest encoder interval, held.

@@ -27,7 +27,7 @@ enum Kind : std::uint8_t { kUnseen = 0, kSeen = 1, kObstacle = 2, kClosed = 3 };
 struct Move {
   int di, dj;
 };
-constexpr Move kMoves[16] = {{1, 0},  {2, 1},  {1, 1},  {1, 2},  {0, 1},   {-1, 2}, {-1, 1}, {-2, 1},
+constexpr Move kMoves[16] = {{1, 0},  {2, 1},   {1, 1},   {1, 2},   {0, 1},  {-1, 2}, {-1, 1}, {-2, 1},
                              {-1, 0}, {-2, -1}, {-1, -1}, {-1, -2}, {0, -1}, {1, -2}, {1, -1}, {2, -1}};
 constexpr double kMaxPlanCells = 4.0e6;
 constexpr double kCos45 = 0.70710678118654752;
@@ -198,7 +198,8 @@ void RoutePlanner::replan(const TerrainMap& map, const Pose& pose) {
   const int rows_m = nj_ * f, cols_m = ni_ * f;
   std::vector<std::uint8_t> rough(static_cast<std::size_t>(rows_m) * cols_m, 0);
   for (int k = 0; k < rows_m * cols_m; ++k) {
-    if (cnt[k] >= min_small_ && std::isfinite(res[k]) && res[k] * 1e6 / cnt[k] > c_.max_roughness_mm2) rough[k] = 1;
+    if (cnt[k] >= min_small_ && std::isfinite(res[k]) && res[k] * 1e6 / cnt[k] > c_.max_roughness_mm2)
+      rough[k] = 1;
   }
   // Low steps (2–5 cm), which the roughness test does not see: across every edge between
   // map cells, the mean height of the two cells on each side (five cells along the edge)
@@ -223,7 +224,9 @@ void RoutePlanner::replan(const TerrainMap& map, const Pose& pose) {
     }
     // Mean height of window rows [r0, r1) × columns [c0, c1); NaN when fewer than 60 % seen.
     auto block = [&](int r0, int r1, int c0, int c1) {
-      auto at = [&](const std::vector<double>& t, int r, int c) { return t[static_cast<std::size_t>(r) * (W + 1) + c]; };
+      auto at = [&](const std::vector<double>& t, int r, int c) {
+        return t[static_cast<std::size_t>(r) * (W + 1) + c];
+      };
       const double nn = at(sum_n, r1, c1) - at(sum_n, r0, c1) - at(sum_n, r1, c0) + at(sum_n, r0, c0);
       if (nn < 0.6 * (r1 - r0) * (c1 - c0)) return std::numeric_limits<double>::quiet_NaN();
       return (at(sum_h, r1, c1) - at(sum_h, r0, c1) - at(sum_h, r1, c0) + at(sum_h, r0, c0)) / nn;
@@ -546,9 +549,9 @@ void RoutePlanner::follow(const Pose& pose) {
   bool aims_at_goal = false;
   for (int steps = 0; steps < ni_ * nj_; ++steps) {
     const bool last = next_[i] < 0;  // the goal's cell: the goal itself
-    const Eigen::Vector2d at = last ? Eigen::Vector2d(goal_x_, goal_y_)
-                                    : Eigen::Vector2d((pi0_ + i % ni_ + 0.5) * plan_cell_,
-                                                      (pj0_ + i / ni_ + 0.5) * plan_cell_);
+    const Eigen::Vector2d at =
+        last ? Eigen::Vector2d(goal_x_, goal_y_)
+             : Eigen::Vector2d((pi0_ + i % ni_ + 0.5) * plan_cell_, (pj0_ + i / ni_ + 0.5) * plan_cell_);
     if (i == start || visible(from, at)) {
       state_.target = at;
       aims_at_goal = last;

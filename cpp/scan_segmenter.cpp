@@ -14,8 +14,8 @@ void require(bool ok, const char* field, const char* rule) {
 
 // Closes the process [start, end): a segment if long enough, isolated points otherwise
 // (paper §4.1). Returns the next segment index.
-int close_process(Eigen::Ref<Eigen::VectorXi>& labels, Eigen::Index start, Eigen::Index end,
-                  int min_points, int next_segment) {
+int close_process(Eigen::Ref<Eigen::VectorXi>& labels, Eigen::Index start, Eigen::Index end, int min_points,
+                  int next_segment) {
   const int32_t label = (end - start >= min_points) ? next_segment : kIsolated;
   for (Eigen::Index j = start; j < end; ++j) labels[j] = label;
   return (label == kIsolated) ? next_segment : next_segment + 1;
@@ -24,8 +24,7 @@ int close_process(Eigen::Ref<Eigen::VectorXi>& labels, Eigen::Index start, Eigen
 }  // namespace
 
 void validate(const SegmenterParams& p) {
-  require(std::isfinite(p.angular_step_rad) && p.angular_step_rad > 0.0 &&
-              p.angular_step_rad < kPi / 2.0,
+  require(std::isfinite(p.angular_step_rad) && p.angular_step_rad > 0.0 && p.angular_step_rad < kPi / 2.0,
           "angular_step_rad", "must lie in (0, pi/2) rad");
   require(std::isfinite(p.range_sigma_m) && p.range_sigma_m > 0.0, "range_sigma_m",
           "must be a finite number > 0 m");
@@ -35,9 +34,8 @@ void validate(const SegmenterParams& p) {
   require(p.min_segment_points >= 3, "min_segment_points", "must be >= 3");
 }
 
-int segment_scan(const Eigen::Ref<const Eigen::VectorXd>& ranges_m,
-                 const Eigen::Ref<const ScanMask>& valid, const SegmenterParams& params,
-                 Eigen::Ref<Eigen::VectorXi> labels) {
+int segment_scan(const Eigen::Ref<const Eigen::VectorXd>& ranges_m, const Eigen::Ref<const ScanMask>& valid,
+                 const SegmenterParams& params, Eigen::Ref<Eigen::VectorXi> labels) {
   const Eigen::Index n = ranges_m.size();
   if (valid.size() != n || labels.size() != n) {
     throw std::invalid_argument("segment_scan: ranges, valid and labels differ in length");

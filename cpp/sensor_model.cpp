@@ -15,10 +15,8 @@ Eigen::Isometry3d transform_br(const MountParams& mount) {
   return t_bs * t_sl * t_lr;
 }
 
-Eigen::Vector3d beam_point(const Pose& pose, const MountParams& mount, double range_m,
-                           double bearing_rad) {
-  const Eigen::Vector3d p_r(range_m * std::cos(bearing_rad), range_m * std::sin(bearing_rad),
-                            0.0);
+Eigen::Vector3d beam_point(const Pose& pose, const MountParams& mount, double range_m, double bearing_rad) {
+  const Eigen::Vector3d p_r(range_m * std::cos(bearing_rad), range_m * std::sin(bearing_rad), 0.0);
   return transform_nb(pose) * (transform_br(mount) * p_r);
 }
 

@@ -35,7 +35,8 @@ void validate(const SteeringParams& p) {
   require(p.wide_valley_sectors >= 1, "wide_valley_sectors", "must be >= 1");
   require(finite(p.target_weight) && p.target_weight >= 0.0, "target_weight", "must be finite and >= 0");
   require(finite(p.yaw_weight) && p.yaw_weight >= 0.0, "yaw_weight", "must be finite and >= 0");
-  require(finite(p.previous_weight) && p.previous_weight >= 0.0, "previous_weight", "must be finite and >= 0");
+  require(finite(p.previous_weight) && p.previous_weight >= 0.0, "previous_weight",
+          "must be finite and >= 0");
   // VFH+: μ1 > μ2 + μ3 keeps the robot goal-oriented.
   require(p.target_weight > p.yaw_weight + p.previous_weight, "target_weight",
           "must exceed yaw_weight + previous_weight");
@@ -46,12 +47,16 @@ void validate(const SteeringParams& p) {
   require(finite(p.max_accel_mps2) && p.max_accel_mps2 > 0.0, "max_accel_mps2", "must be finite and > 0");
   require(finite(p.max_turn_accel_radps2) && p.max_turn_accel_radps2 > 0.0, "max_turn_accel_radps2",
           "must be finite and > 0");
-  require(finite(p.heading_gain_per_s) && p.heading_gain_per_s > 0.0, "heading_gain_per_s", "must be finite and > 0");
+  require(finite(p.heading_gain_per_s) && p.heading_gain_per_s > 0.0, "heading_gain_per_s",
+          "must be finite and > 0");
   require(finite(p.turn_in_place_rad) && p.turn_in_place_rad > 0.0 && p.turn_in_place_rad <= kPi,
           "turn_in_place_rad", "must be in (0, π]");
-  require(finite(p.pivot_speed_mps) && p.pivot_speed_mps >= 0.0, "pivot_speed_mps", "must be finite and >= 0");
-  require(finite(p.goal_tolerance_m) && p.goal_tolerance_m > 0.0, "goal_tolerance_m", "must be finite and > 0");
-  require(finite(p.slowdown_radius_m) && p.slowdown_radius_m >= 0.0, "slowdown_radius_m", "must be finite and >= 0");
+  require(finite(p.pivot_speed_mps) && p.pivot_speed_mps >= 0.0, "pivot_speed_mps",
+          "must be finite and >= 0");
+  require(finite(p.goal_tolerance_m) && p.goal_tolerance_m > 0.0, "goal_tolerance_m",
+          "must be finite and > 0");
+  require(finite(p.slowdown_radius_m) && p.slowdown_radius_m >= 0.0, "slowdown_radius_m",
+          "must be finite and >= 0");
   require(finite(p.max_climb_rad) && p.max_climb_rad >= 0.0 && p.max_climb_rad < kPi / 2, "max_climb_rad",
           "must be in [0, π/2)");
   require(finite(p.climb_hysteresis_rad) && p.climb_hysteresis_rad >= 0.0 &&
@@ -147,12 +152,13 @@ SteeringCommand Steering::step(const Eigen::Ref<const Eigen::VectorXd>& h, const
   if (!h.allFinite() || (h.array() < 0.0).any()) {
     throw std::invalid_argument("Steering::step: h must be finite and >= 0");
   }
-  if (!(dt_s > 0.0) || !finite(dt_s)) throw std::invalid_argument("Steering::step: dt_s must be finite and > 0");
+  if (!(dt_s > 0.0) || !finite(dt_s))
+    throw std::invalid_argument("Steering::step: dt_s must be finite and > 0");
   if (!finite(pose.x) || !finite(pose.y) || !finite(pose.yaw) || !finite(goal_x_m) || !finite(goal_y_m)) {
     throw std::invalid_argument("Steering::step: pose and goal must be finite");
   }
-  if (clearance != nullptr &&
-      (clearance->blocked.size() != static_cast<std::size_t>(n) || clearance->free_m.size() != static_cast<std::size_t>(n))) {
+  if (clearance != nullptr && (clearance->blocked.size() != static_cast<std::size_t>(n) ||
+                               clearance->free_m.size() != static_cast<std::size_t>(n))) {
     throw std::invalid_argument("Steering::step: the corridor check has the wrong number of sectors");
   }
   const double xi = kTwoPi / n;
@@ -215,7 +221,8 @@ SteeringCommand Steering::step(const Eigen::Ref<const Eigen::VectorXd>& h, const
     h.minCoeff(&k_min);
     cmd.heading_rad = wrap_2pi((static_cast<double>(k_min) + 0.5) * xi);
     cmd.heading_pti = h[k_min];
-    const double w_des = clamp_abs(p.heading_gain_per_s * angle_diff(cmd.heading_rad, yaw), p.blocked_turn_rate_radps);
+    const double w_des =
+        clamp_abs(p.heading_gain_per_s * angle_diff(cmd.heading_rad, yaw), p.blocked_turn_rate_radps);
     cmd.omega_radps = std::clamp(w_des, omega_prev_ - max_dw, omega_prev_ + max_dw);
     if (clearance != nullptr && !clearance->pivot_free) {  // the turn would sweep unseen or rough ground
       cmd.omega_radps = 0.0;
@@ -275,7 +282,8 @@ SteeringCommand Steering::step(const Eigen::Ref<const Eigen::VectorXd>& h, const
   const bool pivot = std::abs(err) > p.turn_in_place_rad;
   double w_des = clamp_abs(p.heading_gain_per_s * err, p.max_turn_rate_radps);
   if (pivot && v_prev_ > p.pivot_speed_mps) w_des = 0.0;
-  const double w = clamp_abs(std::clamp(w_des, omega_prev_ - max_dw, omega_prev_ + max_dw), p.max_turn_rate_radps);
+  const double w =
+      clamp_abs(std::clamp(w_des, omega_prev_ - max_dw, omega_prev_ + max_dw), p.max_turn_rate_radps);
 
   // Speed: falls as the PTI of the heading rises and as the turn rate grows; zero for a
   // large heading error (turn in place) and slowing down inside the slow-down radius.

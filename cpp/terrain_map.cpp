@@ -27,8 +27,8 @@ std::uint64_t tile_key(int ti, int tj) {
 }
 
 bool finite_pose(const Pose& p) {
-  return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z) &&
-         std::isfinite(p.roll) && std::isfinite(p.pitch) && std::isfinite(p.yaw);
+  return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z) && std::isfinite(p.roll) &&
+         std::isfinite(p.pitch) && std::isfinite(p.yaw);
 }
 
 // Everything of Eqs. 11–12 that is constant over one scan, so that the per-return work is
@@ -36,8 +36,7 @@ bool finite_pose(const Pose& p) {
 // with T_br computed once per scan instead of once per return.
 class ScanGeometry {
  public:
-  ScanGeometry(const Pose& pose, const Pose& previous, const MountParams& mount,
-               double range_error_m)
+  ScanGeometry(const Pose& pose, const Pose& previous, const MountParams& mount, double range_error_m)
       : range_error_m_(range_error_m) {
     r_nb_ = rotation_nb(pose);
     pos_ << pose.x, pose.y, pose.z;
@@ -57,16 +56,14 @@ class ScanGeometry {
     const double ds_fwd = r_nb_.col(0).dot(d);
     const double ds_lat = r_nb_.col(1).dot(d);
     base_m_ = std::abs(ds_lat * std::tan(pose.roll)) +
-              std::abs(ds_fwd * std::tan(pose.pitch + mount.tilt_rad)) +
-              std::abs(pose.z - previous.z);
+              std::abs(ds_fwd * std::tan(pose.pitch + mount.tilt_rad)) + std::abs(pose.z - previous.z);
     d_roll_ = angle_diff(pose.roll, previous.roll);
     d_pitch_ = angle_diff(pose.pitch, previous.pitch);
   }
 
   /// Point of the return in n (Eq. 11) and its Δz_max (Eq. 12); cb, sb: cos and sin of
   /// the bearing.
-  void project(double range_m, double cb, double sb, Eigen::Vector3d* p_n,
-               double* dz_max_m) const {
+  void project(double range_m, double cb, double sb, Eigen::Vector3d* p_n, double* dz_max_m) const {
     const Eigen::Vector3d dir_b = r_br_.col(0) * cb + r_br_.col(1) * sb;  // ∂p_b/∂l
     const Eigen::Vector3d p_b = t_br_ + range_m * dir_b;
     *p_n = r_nb_ * p_b + pos_;
@@ -90,9 +87,7 @@ class ScanGeometry {
 };
 
 void check_params(const TerrainMapParams& p) {
-  auto fail = [](const std::string& what) {
-    throw std::invalid_argument("TerrainMapParams." + what);
-  };
+  auto fail = [](const std::string& what) { throw std::invalid_argument("TerrainMapParams." + what); };
   if (!(std::isfinite(p.cell_size_m) && p.cell_size_m > 0.0)) fail("cell_size_m must be > 0");
   if (p.certainty_increment < 1 || p.certainty_increment > 255) {
     fail("certainty_increment must be in 1 … 255");
@@ -117,9 +112,8 @@ void check_params(const TerrainMapParams& p) {
 
 }  // namespace
 
-double motion_continuity_bound(const Pose& pose, const Pose& previous_pose,
-                               const MountParams& mount, double range_m, double bearing_rad,
-                               double range_error_m) {
+double motion_continuity_bound(const Pose& pose, const Pose& previous_pose, const MountParams& mount,
+                               double range_m, double bearing_rad, double range_error_m) {
   const ScanGeometry g(pose, previous_pose, mount, range_error_m);
   Eigen::Vector3d p;
   double dz = 0.0;
@@ -131,10 +125,10 @@ double motion_continuity_bound(const Pose& pose, const Pose& previous_pose,
 // so a tile row runs along +x, as in the windows.
 struct TerrainMap::Tile {
   explicit Tile(int n) : h(static_cast<std::size_t>(n) * n, 0.0f), c(h.size(), 0) {}
-  std::vector<float> h;          // elevation [m]
-  std::vector<std::uint8_t> c;   // certainty, 0 = unseen
-  std::uint64_t revision = 0;    // TerrainMap::revision() at the last change
-  int seen = 0;                  // cells with c > 0
+  std::vector<float> h;         // elevation [m]
+  std::vector<std::uint8_t> c;  // certainty, 0 = unseen
+  std::uint64_t revision = 0;   // TerrainMap::revision() at the last change
+  int seen = 0;                 // cells with c > 0
 };
 
 // One-entry tile cache: consecutive returns and neighbour look-ups mostly stay in a tile.
@@ -181,8 +175,7 @@ const TerrainMap::Tile* TerrainMap::tile_for_read(int i, int j, Lookup& cache) c
   return cache.tile;
 }
 
-bool TerrainMap::update_cell(int i, int j, double z, double dz_max, Lookup& cache,
-                             RegistrationStats* stats) {
+bool TerrainMap::update_cell(int i, int j, double z, double dz_max, Lookup& cache, RegistrationStats* stats) {
   int allocated = 0;
   Tile* t = tile_for_write(i, j, cache, &allocated);
   const std::size_t k = index_of(i, j);
@@ -214,7 +207,8 @@ bool TerrainMap::update_cell(int i, int j, double z, double dz_max, Lookup& cach
   if (stats != nullptr) {
     stats->tiles_allocated += allocated;
     ++stats->returns_registered;
-    if (consistent) ++stats->consistent_hits; else ++stats->inconsistent_hits;
+    if (consistent) ++stats->consistent_hits;
+    else ++stats->inconsistent_hits;
     if (c_old == 0) ++stats->new_cells;
     else if (h_new > h_old) ++stats->elevation_raises;
   }
@@ -239,8 +233,7 @@ RegistrationStats TerrainMap::register_scan(const Pose& pose, const Pose& previo
                                             const Eigen::Ref<const Eigen::VectorXd>& bearings_rad,
                                             const Eigen::Ref<const KeepMask>& keep_mask) {
   if (ranges_m.size() != bearings_rad.size() || ranges_m.size() != keep_mask.size()) {
-    throw std::invalid_argument(
-        "TerrainMap::register_scan: ranges, bearings and keep_mask differ in length");
+    throw std::invalid_argument("TerrainMap::register_scan: ranges, bearings and keep_mask differ in length");
   }
   if (!finite_pose(pose) || !finite_pose(previous_pose)) {
     throw std::invalid_argument("TerrainMap::register_scan: pose or previous_pose is not finite");
@@ -292,9 +285,7 @@ RegistrationStats TerrainMap::register_scan(const Pose& pose, const Pose& previo
     if (changed && (changed_.empty() || changed_.back() != cell)) changed_.push_back(cell);
   }
 
-  auto by_ij = [](const CellIndex& a, const CellIndex& b) {
-    return a.i != b.i ? a.i < b.i : a.j < b.j;
-  };
+  auto by_ij = [](const CellIndex& a, const CellIndex& b) { return a.i != b.i ? a.i < b.i : a.j < b.j; };
   if (params_.filter_enabled && filter_deferred_) {
     // filter_pending() drops the repeats itself.
     pending_filter_.insert(pending_filter_.end(), touched_.begin(), touched_.end());
@@ -402,8 +393,7 @@ int TerrainMap::filter_cells(const std::vector<CellIndex>& cells) {
   }
   const long long w = i1 - i0 + 3, h = j1 - j0 + 3;  // bounding box grown by one cell
   auto in_range = [](long long ci, long long cj) {
-    return std::abs(static_cast<double>(ci)) <= kMaxIndex &&
-           std::abs(static_cast<double>(cj)) <= kMaxIndex;
+    return std::abs(static_cast<double>(ci)) <= kMaxIndex && std::abs(static_cast<double>(cj)) <= kMaxIndex;
   };
   if (w * h <= 64 * static_cast<long long>(cells.size()) + 4096) {
     // Compact set (a scan line, a cycle's scans): mark the neighbourhoods in a bitmap of
@@ -439,9 +429,8 @@ int TerrainMap::filter_cells(const std::vector<CellIndex>& cells) {
         }
       }
     }
-    std::sort(candidates.begin(), candidates.end(), [](const CellIndex& a, const CellIndex& b) {
-      return a.j != b.j ? a.j < b.j : a.i < b.i;
-    });
+    std::sort(candidates.begin(), candidates.end(),
+              [](const CellIndex& a, const CellIndex& b) { return a.j != b.j ? a.j < b.j : a.i < b.i; });
     candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
   }
   std::vector<CellIndex> removals;
@@ -449,9 +438,8 @@ int TerrainMap::filter_cells(const std::vector<CellIndex>& cells) {
   for (const CellIndex& cell : candidates) {
     if (filter_rejects(cell.i, cell.j, cache)) removals.push_back(cell);
   }
-  std::sort(removals.begin(), removals.end(), [](const CellIndex& a, const CellIndex& b) {
-    return a.i != b.i ? a.i < b.i : a.j < b.j;
-  });
+  std::sort(removals.begin(), removals.end(),
+            [](const CellIndex& a, const CellIndex& b) { return a.i != b.i ? a.i < b.i : a.j < b.j; });
   removals.erase(std::unique(removals.begin(), removals.end()), removals.end());
   Lookup wcache;
   for (const CellIndex& cell : removals) {
@@ -496,8 +484,7 @@ std::uint8_t TerrainMap::certainty_at(int i, int j) const {
 }
 
 void TerrainMap::extract_window(int center_i, int center_j, int size_cells,
-                                Eigen::Ref<ElevationGrid> elevation,
-                                Eigen::Ref<SeenGrid> seen) const {
+                                Eigen::Ref<ElevationGrid> elevation, Eigen::Ref<SeenGrid> seen) const {
   extract_impl(center_i, center_j, size_cells, elevation, seen, nullptr);
 }
 
@@ -512,14 +499,13 @@ void TerrainMap::extract_window(int center_i, int center_j, int size_cells,
   certainty = tmp;
 }
 
-void TerrainMap::extract_impl(int center_i, int center_j, int size_cells,
-                              Eigen::Ref<ElevationGrid> elevation, Eigen::Ref<SeenGrid> seen,
-                              CertaintyGrid* certainty) const {
+void TerrainMap::extract_impl(int center_i, int center_j, int size_cells, Eigen::Ref<ElevationGrid> elevation,
+                              Eigen::Ref<SeenGrid> seen, CertaintyGrid* certainty) const {
   if (size_cells <= 0 || size_cells % 2 == 0 || size_cells > 65535) {
     throw std::invalid_argument("TerrainMap::extract_window: size_cells must be odd, 1 … 65535");
   }
-  if (elevation.rows() != size_cells || elevation.cols() != size_cells ||
-      seen.rows() != size_cells || seen.cols() != size_cells) {
+  if (elevation.rows() != size_cells || elevation.cols() != size_cells || seen.rows() != size_cells ||
+      seen.cols() != size_cells) {
     throw std::invalid_argument("TerrainMap::extract_window: outputs must be size × size");
   }
   if (std::abs(static_cast<double>(center_i)) > kMaxIndex ||
@@ -644,15 +630,13 @@ std::uint64_t TerrainMap::tile_revision(int i, int j) const {
 std::size_t TerrainMap::tile_count() const { return tiles_.size(); }
 
 std::size_t TerrainMap::memory_bytes() const {
-  const std::size_t cells = static_cast<std::size_t>(params_.tile_size_cells) *
-                            static_cast<std::size_t>(params_.tile_size_cells);
+  const std::size_t cells =
+      static_cast<std::size_t>(params_.tile_size_cells) * static_cast<std::size_t>(params_.tile_size_cells);
   const std::size_t per_tile = sizeof(Tile) + cells * (sizeof(float) + sizeof(std::uint8_t));
   // A hash node holds the key, the pointer and the next-node link.
   const std::size_t per_node = sizeof(std::uint64_t) + 2 * sizeof(void*);
-  return sizeof(*this) + tiles_.size() * (per_tile + per_node) +
-         tiles_.bucket_count() * sizeof(void*) +
-         (last_changed_.capacity() + touched_.capacity() + changed_.capacity()) *
-             sizeof(CellIndex);
+  return sizeof(*this) + tiles_.size() * (per_tile + per_node) + tiles_.bucket_count() * sizeof(void*) +
+         (last_changed_.capacity() + touched_.capacity() + changed_.capacity()) * sizeof(CellIndex);
 }
 
 void TerrainMap::clear() {

@@ -49,8 +49,8 @@ inline double newton_step(const CharPoly& p, double lambda) {
 }
 
 // ‖M·n − λ·n‖² for unit n.
-inline double residual_sq(double a, double b, double c, double d, double e, double f, double lambda,
-                          double x, double y, double z) {
+inline double residual_sq(double a, double b, double c, double d, double e, double f, double lambda, double x,
+                          double y, double z) {
   const double rx = (a - lambda) * x + b * y + c * z;
   const double ry = b * x + (d - lambda) * y + e * z;
   const double rz = c * x + e * y + (f - lambda) * z;
@@ -76,8 +76,8 @@ constexpr int kRestartRows = 8;
 // elsewhere): for each of `n` centres c (input index c + L), A0 = Σ_k x, A1 = Σ_k k·x and
 // B0 = Σ_k x² over k = −L … L, written as symmetric pairs (c + k, c − k) so that the loops
 // vectorize.
-void height_box_sums(const double* __restrict__ x, int L, int n, double* __restrict__ A0, double* __restrict__ A1,
-                     double* __restrict__ B0) {
+void height_box_sums(const double* __restrict__ x, int L, int n, double* __restrict__ A0,
+                     double* __restrict__ A1, double* __restrict__ B0) {
   const double* xc = x + L;
   for (int c = 0; c < n; ++c) {
     A0[c] = xc[c];
@@ -132,8 +132,8 @@ void seen_box_sums(const std::uint8_t* s, const double* w, int L, int n, const s
 
 // The vertical pass: the horizontal sums of rows centre − L … centre + L (`stride` apart)
 // combined with the row offset j into the ten patch moments.
-void vertical_sums(const double* W0, const double* W1, const double* W2, const double* A0,
-                   const double* A1, const double* B0, int stride, int L, int n, double* __restrict__ sn,
+void vertical_sums(const double* W0, const double* W1, const double* W2, const double* A0, const double* A1,
+                   const double* B0, int stride, int L, int n, double* __restrict__ sn,
                    double* __restrict__ su, double* __restrict__ sv, double* __restrict__ suu,
                    double* __restrict__ suv, double* __restrict__ svv, double* __restrict__ sh,
                    double* __restrict__ suh, double* __restrict__ svh, double* __restrict__ shh) {
@@ -263,7 +263,6 @@ using LaneBase = Lane2;
 using LaneBase = Lane1;
 #endif
 
-
 // Batch solve of one row of n patches from their moments m[0 … 9] (Σ1, Σu, Σv, Σuu, Σuv,
 // Σvv, Σh, Σuh, Σvh, Σhh): centred scatter M (u = x, v = y, h, all in cells), Newton on
 // det(λI − M) from λ1 = c0/c1, the normal as row0 × row1 of M − λI (the solution with n_z
@@ -308,8 +307,8 @@ inline void newton_lanes(double* const* w, double* step, int c) {
 }
 
 template <class V>
-inline void normal_lanes(double* const* w, const double* step, int c, double cell_size_m, double* nx, double* ny,
-                         double* nz, double* res) {
+inline void normal_lanes(double* const* w, const double* step, int c, double cell_size_m, double* nx,
+                         double* ny, double* nz, double* res) {
   using Mask = typename V::Mask;
   const V zero = V::set(0.0), one = V::set(1.0);
   const V a = V::load(w[0] + c), b = V::load(w[1] + c), cc = V::load(w[2] + c), d = V::load(w[3] + c),
@@ -374,7 +373,7 @@ void solve_row(const double* sc, double* work, int n, double cell_size_m, double
 // so that two TIs share every instruction.
 template <class V>
 inline V atan_ratio(V num, V den) {
-  constexpr double kP[] = {-3.33333333333333148e-01, 1.99999999999938782e-01, -1.42857142843669044e-01,
+  constexpr double kP[] = {-3.33333333333333148e-01, 1.99999999999938782e-01,  -1.42857142843669044e-01,
                            1.11111109908206288e-01,  -9.09090356868395844e-02, 7.69215959114836756e-02,
                            -6.66417927140783017e-02, 5.85527595744545146e-02,  -5.07050404874919564e-02,
                            3.88025651878040681e-02,  -1.86545141024105077e-02};
@@ -395,8 +394,8 @@ inline V atan_ratio(V num, V den) {
 template <class V>
 inline V slope_lanes(V nx, V ny, V nz, V cy, V sy, bool conventional) {
   if (conventional) return V::set(rad2deg(1.0)) * atan_ratio(sqrt(nx * nx + ny * ny), nz);
-  const V nf = abs(nx * cy + ny * sy);   // |n·f|
-  const V nl = abs(ny * cy - nx * sy);   // |n·l|
+  const V nf = abs(nx * cy + ny * sy);  // |n·f|
+  const V nl = abs(ny * cy - nx * sy);  // |n·l|
   // tan|φ| = |n·l|/√((n·f)² + n_z²) (φ = asin(−n·l), unit n), tan|θ| = |n·f|/n_z: both
   // angles lie in [0, 90°], so the larger tangent marks the larger angle and one atan does.
   const V q = sqrt(nf * nf + nz * nz);
@@ -407,20 +406,20 @@ inline V slope_lanes(V nx, V ny, V nz, V cy, V sy, bool conventional) {
 // Eq. 16 for patches i … i + V::kWidth − 1; `step` = 0 evaluates every patch at the
 // heading (cy[0], sy[0]).
 template <class V>
-inline void ti_lanes(const PatchFitter& fit, const double* cy, const double* sy, int step, int i, int min_count,
-                     const TraversabilityParams& p, double* out) {
+inline void ti_lanes(const PatchFitter& fit, const double* cy, const double* sy, int step, int i,
+                     int min_count, const TraversabilityParams& p, double* out) {
   const V cnt = V::load_int(fit.count().data() + i);
   const V c = step ? V::load(cy + i) : V::set(cy[0]);
   const V s = step ? V::load(sy + i) : V::set(sy[0]);
   const V slope = slope_lanes(V::load(fit.normal_x().data() + i), V::load(fit.normal_y().data() + i),
                               V::load(fit.normal_z().data() + i), c, s, p.conventional);
-  const V tau = V::set(p.f1) * slope + V::set(p.f2 * kM2ToMm2) * V::load(fit.residual_m2().data() + i) /
-                                           max(cnt, V::set(1.0));
+  const V tau = V::set(p.f1) * slope +
+                V::set(p.f2 * kM2ToMm2) * V::load(fit.residual_m2().data() + i) / max(cnt, V::set(1.0));
   V::select(V::set(min_count - 0.5) < cnt, tau, V::set(kNaN)).store(out + i);
 }
 
-void ti_batch(const PatchFitter& fit, const double* cy, const double* sy, int step, const TraversabilityParams& p,
-              double* out) {
+void ti_batch(const PatchFitter& fit, const double* cy, const double* sy, int step,
+              const TraversabilityParams& p, double* out) {
   const int n = fit.rows() * fit.cols();
   const int min_count = min_seen_cells(p);
   constexpr int kW = LaneBase::kWidth;
@@ -438,9 +437,12 @@ void orient_up(Eigen::Vector3d& n) {
 }  // namespace
 
 void validate(const TraversabilityParams& p) {
-  if (p.patch_half_size < 1) throw std::invalid_argument("TraversabilityParams.patch_half_size: must be >= 1");
-  if (!std::isfinite(p.f1) || p.f1 < 0.0) throw std::invalid_argument("TraversabilityParams.f1: must be finite and >= 0");
-  if (!std::isfinite(p.f2) || p.f2 < 0.0) throw std::invalid_argument("TraversabilityParams.f2: must be finite and >= 0");
+  if (p.patch_half_size < 1)
+    throw std::invalid_argument("TraversabilityParams.patch_half_size: must be >= 1");
+  if (!std::isfinite(p.f1) || p.f1 < 0.0)
+    throw std::invalid_argument("TraversabilityParams.f1: must be finite and >= 0");
+  if (!std::isfinite(p.f2) || p.f2 < 0.0)
+    throw std::invalid_argument("TraversabilityParams.f2: must be finite and >= 0");
   if (!(p.min_seen_fraction > 0.0 && p.min_seen_fraction <= 1.0)) {
     throw std::invalid_argument("TraversabilityParams.min_seen_fraction: must be in (0, 1]");
   }
@@ -475,8 +477,14 @@ SmallestEigenpair smallest_eigenpair(const Eigen::Matrix3d& m) {
   const double n01 = x01.squaredNorm(), n02 = x02.squaredNorm(), n12 = x12.squaredNorm();
   Eigen::Vector3d v = x01;
   double nv = n01;
-  if (n02 > nv) { v = x02; nv = n02; }
-  if (n12 > nv) { v = x12; nv = n12; }
+  if (n02 > nv) {
+    v = x02;
+    nv = n02;
+  }
+  if (n12 > nv) {
+    v = x12;
+    nv = n12;
+  }
   if (nv > 0.0 && std::isfinite(nv)) {
     v /= std::sqrt(nv);
     if (residual_sq(a, b, c, d, e, f, lambda, v.x(), v.y(), v.z()) <=
@@ -544,8 +552,8 @@ double slope_deg(const Eigen::Vector3d& n, double cos_yaw, double sin_yaw, bool 
   return slope_lanes<Lane1>({n.x()}, {n.y()}, {n.z()}, {cos_yaw}, {sin_yaw}, conventional).v;
 }
 
-double traversability_index(const Eigen::Vector3d& normal, double residual_m2, int count,
-                            double cos_yaw, double sin_yaw, const TraversabilityParams& params) {
+double traversability_index(const Eigen::Vector3d& normal, double residual_m2, int count, double cos_yaw,
+                            double sin_yaw, const TraversabilityParams& params) {
   // Eq. 16: τ = F1·max(|φ|, |θ|)[deg] + F2·σ[mm²]/N.
   return params.f1 * slope_deg(normal, cos_yaw, sin_yaw, params.conventional) +
          params.f2 * (residual_m2 * kM2ToMm2) / count;
@@ -553,8 +561,8 @@ double traversability_index(const Eigen::Vector3d& normal, double residual_m2, i
 
 double traversability_index(const PlaneFit& fit, double yaw_rad, const TraversabilityParams& params) {
   if (fit.count < min_seen_cells(params)) return kNaN;
-  return traversability_index(fit.normal, fit.residual_m2, fit.count, std::cos(yaw_rad),
-                              std::sin(yaw_rad), params);
+  return traversability_index(fit.normal, fit.residual_m2, fit.count, std::cos(yaw_rad), std::sin(yaw_rad),
+                              params);
 }
 
 // --- PatchFitter ---------------------------------------------------------------------
@@ -579,7 +587,8 @@ PatchFitter::PatchFitter(int patch_half_size) : half_(patch_half_size) {
 }
 
 PlaneFit PatchFitter::plane(int r, int c) const {
-  if (r < 0 || r >= rows_ || c < 0 || c >= cols_) throw std::out_of_range("PatchFitter::plane: cell outside the fitted rectangle");
+  if (r < 0 || r >= rows_ || c < 0 || c >= cols_)
+    throw std::out_of_range("PatchFitter::plane: cell outside the fitted rectangle");
   const std::size_t i = static_cast<std::size_t>(r) * cols_ + c;
   PlaneFit p;
   p.normal = Eigen::Vector3d(nx_[i], ny_[i], nz_[i]);
@@ -630,7 +639,8 @@ void PatchFitter::fit(const Eigen::Ref<const GridD>& elevation, const Eigen::Ref
     for (int c = 0; c < strip_cols; ++c) {
       if (seen(sr0 + r, sc0 + c)) {
         const double h = elevation(sr0 + r, sc0 + c);
-        if (!std::isfinite(h)) throw std::invalid_argument("PatchFitter::fit: a seen cell has a non-finite elevation");
+        if (!std::isfinite(h))
+          throw std::invalid_argument("PatchFitter::fit: a seen cell has a non-finite elevation");
         sum_h += h;
         ++n_seen;
       }
@@ -669,8 +679,8 @@ void PatchFitter::fit(const Eigen::Ref<const GridD>& elevation, const Eigen::Ref
   scratch_.resize(static_cast<std::size_t>(kScratchArrays) * out_cols);
   double* sc = scratch_.data();
   auto arr = [&](int i) { return sc + static_cast<std::size_t>(i) * out_cols; };
-  double *sn = arr(0), *su = arr(1), *sv = arr(2), *suu = arr(3), *suv = arr(4), *svv = arr(5),
-         *sh = arr(6), *suh = arr(7), *svh = arr(8), *shh = arr(9);
+  double *sn = arr(0), *su = arr(1), *sv = arr(2), *suu = arr(3), *suv = arr(4), *svv = arr(5), *sh = arr(6),
+         *suh = arr(7), *svh = arr(8), *shh = arr(9);
   for (int orow = 0; orow < out_rows; ++orow) {
     // Rows of the horizontal sums around the centre row: Σ_j j^p over the 2L+1 rows, j the
     // row offset; (W0, W1, W2) give Σ1, Σu, Σuu and with j: Σv, Σuv, Σvv; (A0, A1, B0)
@@ -683,11 +693,12 @@ void PatchFitter::fit(const Eigen::Ref<const GridD>& elevation, const Eigen::Ref
       // Previous centre row orow − 1 + L: row orow + 2L enters, row orow − 1 leaves.
       const std::ptrdiff_t in_off = static_cast<std::ptrdiff_t>(orow + 2 * L) * out_cols;
       const std::ptrdiff_t out_off = static_cast<std::ptrdiff_t>(orow - 1) * out_cols;
-      slide_vertical(w0_.data(), w1_.data(), w2_.data(), a0_.data(), a1_.data(), b0_.data(), in_off, out_off, L,
-                     out_cols, sn, su, sv, suu, suv, svv, sh, suh, svh, shh);
+      slide_vertical(w0_.data(), w1_.data(), w2_.data(), a0_.data(), a1_.data(), b0_.data(), in_off, out_off,
+                     L, out_cols, sn, su, sv, suu, suv, svv, sh, suh, svh, shh);
     }
     const std::size_t out_base = static_cast<std::size_t>(r_lo - row0 + orow) * cols + (c_lo - col0);
-    solve_row(sc, sc + static_cast<std::size_t>(10) * out_cols, out_cols, cell_size_m, &nx_[out_base], &ny_[out_base], &nz_[out_base], &res_[out_base]);
+    solve_row(sc, sc + static_cast<std::size_t>(10) * out_cols, out_cols, cell_size_m, &nx_[out_base],
+              &ny_[out_base], &nz_[out_base], &res_[out_base]);
     for (int c = 0; c < out_cols; ++c) {
       const std::size_t o = out_base + c;
       const int count = static_cast<int>(sn[c] + 0.5);

@@ -55,9 +55,19 @@ def main() -> int:
         except ConfigError as exc:
             raise SystemExit(f"benchmark_rows: {exc}")
     src = WorldSource()
-    tasks = [Task(position=k, index=int(r["index"]), family=r["family"], world_seed=int(r["world_seed"]),
-                  run_seed=int(r["run_seed"]), ti="polar", make_world=src.make_world, params=params)
-             for k, r in enumerate(select(rows, a.rows))]
+    tasks = [
+        Task(
+            position=k,
+            index=int(r["index"]),
+            family=r["family"],
+            world_seed=int(r["world_seed"]),
+            run_seed=int(r["run_seed"]),
+            ti="polar",
+            make_world=src.make_world,
+            params=params,
+        )
+        for k, r in enumerate(select(rows, a.rows))
+    ]
 
     def show(out: dict) -> None:
         r = out["row"]

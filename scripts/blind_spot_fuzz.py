@@ -22,9 +22,7 @@ import struct
 
 import numpy as np
 
-from ptinav.protocols import arcos
-from ptinav.protocols import lms200 as lms
-from ptinav.protocols import vg700 as vg
+from ptinav.protocols import arcos, lms200 as lms, vg700 as vg
 
 
 def scene(t: float) -> np.ndarray:
@@ -73,8 +71,12 @@ def lms_trials(n: int, mode: str, rng) -> dict:
             continue
         out["checksum_accepted"] += 1
         got = scan.ranges_m
-        harmful = bool(np.any((np.isfinite(got) != np.isfinite(r))
-                              | (np.isfinite(got) & np.isfinite(r) & (np.abs(got - np.nan_to_num(r)) > 0.1))))
+        harmful = bool(
+            np.any(
+                (np.isfinite(got) != np.isfinite(r))
+                | (np.isfinite(got) & np.isfinite(r) & (np.abs(got - np.nan_to_num(r)) > 0.1))
+            )
+        )
         out["harmful_checksum"] += harmful
         check = lms.ScanPlausibility()
         check.check(prev_r, lms.STATUS_OK)
@@ -90,10 +92,15 @@ def gyro_trials(n: int, mode: str, rng) -> dict:
     for trial in range(n):
         t = 0.01 * trial
         w = 150.0 * np.array([0.2 * math.sin(t), 0.2 * math.cos(t), math.sin(t / 3.0)])
-        w_prev = 150.0 * np.array([0.2 * math.sin(t - 0.01), 0.2 * math.cos(t - 0.01), math.sin((t - 0.01) / 3.0)])
+        w_prev = 150.0 * np.array(
+            [0.2 * math.sin(t - 0.01), 0.2 * math.cos(t - 0.01), math.sin((t - 0.01) / 3.0)]
+        )
         counts = vg.rate_counts(w, rr)
-        frame = bytearray(vg.build_packet(vg.VgPacket("scaled", tuple(int(c) for c in counts), (0, 0, 4096),
-                                                      2000, trial & 0xFFFF)))
+        frame = bytearray(
+            vg.build_packet(
+                vg.VgPacket("scaled", tuple(int(c) for c in counts), (0, 0, 4096), 2000, trial & 0xFFFF)
+            )
+        )
         if mode == "random":
             flip_random(frame, rng)
         else:  # the same bit of two body bytes, opposite directions (or bit 7 either way)
@@ -120,11 +127,15 @@ def encoder_trials(n: int, mode: str, rng) -> dict:
     k = params.ticks_per_m
     out = {"frames": n, "checksum_accepted": 0, "plausible": 0, "harmful_checksum": 0, "harmful_plausible": 0}
     for trial in range(n):
-        base = int(rng.integers(-2 ** 30, 2 ** 30))
+        base = int(rng.integers(-(2**30), 2**30))
         step = int(0.05 * k)
         payload = bytearray(arcos.build_encoder_packet(base + step, base + step))
-        frame = bytearray(arcos.HEADER + bytes((len(payload) + 2,)) + payload
-                          + struct.pack(">H", arcos.checksum(bytes(payload))))
+        frame = bytearray(
+            arcos.HEADER
+            + bytes((len(payload) + 2,))
+            + payload
+            + struct.pack(">H", arcos.checksum(bytes(payload)))
+        )
         if mode == "random":
             flip_random(frame, rng)
         else:  # the same bit of two payload bytes at the same position of the sum's words
@@ -165,8 +176,10 @@ def main() -> None:
     print("protocol  frames  passed checksum (harmful)  passed plausibility too (harmful)")
     for name, fn in (("LMS 0xC4", lms_trials), ("VG700M", gyro_trials), ("ENCODERpac", encoder_trials)):
         o = fn(a.frames, a.mode, rng)
-        print(f"{name:<10}{o['frames']:>7}  {o['checksum_accepted']:>8} ({o['harmful_checksum']:>5})"
-              f"            {o['plausible']:>8} ({o['harmful_plausible']:>5})")
+        print(
+            f"{name:<10}{o['frames']:>7}  {o['checksum_accepted']:>8} ({o['harmful_checksum']:>5})"
+            f"            {o['plausible']:>8} ({o['harmful_plausible']:>5})"
+        )
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ def rate(stream: bytes) -> tuple:
     t0 = time.perf_counter()
     n = 0
     for i in range(0, len(stream), 4096):
-        n += len(parser.feed(stream[i:i + 4096], 0.0))
+        n += len(parser.feed(stream[i : i + 4096], 0.0))
     n += len(parser.flush())
     return len(stream) / (time.perf_counter() - t0), n, parser.counters
 
@@ -27,11 +27,15 @@ def rate(stream: bytes) -> tuple:
 def main() -> None:
     codes = lms.range_codes(np.full(181, 2.0))
     valid = lms.reply(lms.REPLY_RANGE_REFLECTIVITY & ~lms.REPLY_BIT, lms.encode_c4(codes, np.full(181, 60)))
-    for name, stream in (("valid 0xC4 telegrams", valid * 500),
-                         ("repeated 02 80 2C 03", bytes.fromhex("02802c03") * 50_000)):
+    for name, stream in (
+        ("valid 0xC4 telegrams", valid * 500),
+        ("repeated 02 80 2C 03", bytes.fromhex("02802c03") * 50_000),
+    ):
         bps, n, c = rate(stream)
-        print(f"{name:<22} {len(stream):>7} bytes: {bps / 1e3:7.0f} kB/s ({bps / 50e3:5.1f} x the "
-              f"line at 500 kbaud), {n} telegrams, {c.crc_errors} CRC errors")
+        print(
+            f"{name:<22} {len(stream):>7} bytes: {bps / 1e3:7.0f} kB/s ({bps / 50e3:5.1f} x the "
+            f"line at 500 kbaud), {n} telegrams, {c.crc_errors} CRC errors"
+        )
 
 
 if __name__ == "__main__":

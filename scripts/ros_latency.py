@@ -44,12 +44,19 @@ def main(argv=None) -> int:
     scn = load_scenario(args.scenario)
     with tempfile.TemporaryDirectory() as tmp:
         params = Path(tmp) / "ptinav.yaml"
-        params.write_text("ptinav:\n  ros__parameters:\n    ros: {cmd_vel_stamped: true}\n"
-                          f"    steering: {{goal_tolerance_m: {0.7 * scn.goal.tolerance}}}\n"
-                          "    loop: {status_rate_hz: 0.0}\n")
+        params.write_text(
+            "ptinav:\n  ros__parameters:\n    ros: {cmd_vel_stamped: true}\n"
+            f"    steering: {{goal_tolerance_m: {0.7 * scn.goal.tolerance}}}\n"
+            "    loop: {status_rate_hz: 0.0}\n"
+        )
         log = open(Path(tmp) / "node.log", "w+")
-        node = subprocess.Popen([sys.executable, "-m", "ptinav.cli", "ros", "--params-file", str(params)],
-                                env={**os.environ, "PYTHONFAULTHANDLER": "1"}, stdout=log, stderr=subprocess.STDOUT, text=True)
+        node = subprocess.Popen(
+            [sys.executable, "-m", "ptinav.cli", "ros", "--params-file", str(params)],
+            env={**os.environ, "PYTHONFAULTHANDLER": "1"},
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
         rclpy.init(domain_id=args.domain, signal_handler_options=SignalHandlerOptions.NO)
         bridge = SimRobotBridge(scn, lockstep=False)
         try:
@@ -63,8 +70,11 @@ def main(argv=None) -> int:
 
             def done():
                 q = bridge.robot.true_pose
-                return bridge.robot.t > 10.0 and abs(bridge.v_cmd) + abs(bridge.omega_cmd) == 0.0 \
+                return (
+                    bridge.robot.t > 10.0
+                    and abs(bridge.v_cmd) + abs(bridge.omega_cmd) == 0.0
                     and ((q.x - p[0]) ** 2 + (q.y - p[1]) ** 2) ** 0.5 < scn.goal.tolerance
+                )
 
             res = bridge.run(time_s=args.time, done=done)
             wall = time.monotonic() - wall
@@ -88,12 +98,25 @@ def main(argv=None) -> int:
             log.close()
     lat = np.asarray(res.latencies_s) * 1e3
     q = res.final_pose
-    out = {"scenario": scn.name, "cycles_matched": int(lat.size), "steps": res.steps, "wall_s": round(wall, 1),
-           "latency_ms": {"median": float(np.median(lat)), "p99": float(np.percentile(lat, 99)),
-                          "max": float(lat.max())} if lat.size else None,
-           "distance_to_goal_m": float(((q.x - scn.goal.xy[0]) ** 2 + (q.y - scn.goal.xy[1]) ** 2) ** 0.5),
-           "last_command": [bridge.v_cmd, bridge.omega_cmd], "node_exit": node.returncode, "node_log": node_log,
-           "cpus": os.cpu_count(), "load_1min": os.getloadavg()[0]}
+    out = {
+        "scenario": scn.name,
+        "cycles_matched": int(lat.size),
+        "steps": res.steps,
+        "wall_s": round(wall, 1),
+        "latency_ms": {
+            "median": float(np.median(lat)),
+            "p99": float(np.percentile(lat, 99)),
+            "max": float(lat.max()),
+        }
+        if lat.size
+        else None,
+        "distance_to_goal_m": float(((q.x - scn.goal.xy[0]) ** 2 + (q.y - scn.goal.xy[1]) ** 2) ** 0.5),
+        "last_command": [bridge.v_cmd, bridge.omega_cmd],
+        "node_exit": node.returncode,
+        "node_log": node_log,
+        "cpus": os.cpu_count(),
+        "load_1min": os.getloadavg()[0],
+    }
     print(json.dumps(out, indent=2))
     if args.json:
         args.json.write_text(json.dumps(out, indent=2) + "\n")

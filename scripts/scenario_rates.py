@@ -17,8 +17,14 @@ import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-CASES = (("fig7", "polar", "goal"), ("fig8", "polar", "goal"), ("fig8", "conventional", "give_up"),
-         ("indoor", "polar", "goal"), ("boxes", "polar", "goal"), ("unreachable", "polar", "give_up"))
+CASES = (
+    ("fig7", "polar", "goal"),
+    ("fig8", "polar", "goal"),
+    ("fig8", "conventional", "give_up"),
+    ("indoor", "polar", "goal"),
+    ("boxes", "polar", "goal"),
+    ("unreachable", "polar", "give_up"),
+)
 
 
 def _run(job):
@@ -52,7 +58,9 @@ def main() -> None:
     with ProcessPoolExecutor(a.jobs) as ex:
         results = list(ex.map(_run, jobs))
     if a.markdown:
-        print("| scenario | TI | expected | success | outcomes | median sim [s] | median wall [s] | sim/wall | sim/CPU |")
+        print(
+            "| scenario | TI | expected | success | outcomes | median sim [s] | median wall [s] | sim/wall | sim/CPU |"
+        )
         print("|---|---|---|---|---|---|---|---|---|")
     for name, ti, expected in CASES:
         rs = [r for r in results if r[0] == name and r[1] == ti]
@@ -67,11 +75,15 @@ def main() -> None:
         outcomes = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
         failed = [r[2] for r in rs if r[3] != expected]
         if a.markdown:
-            print(f"| {name} | {ti} | {expected} | {ok}/{len(rs)} | {outcomes} | {sim:.1f} | {wall:.2f} | {ratio:.0f}× | {cpu_ratio:.0f}× |")
+            print(
+                f"| {name} | {ti} | {expected} | {ok}/{len(rs)} | {outcomes} | {sim:.1f} | {wall:.2f} | {ratio:.0f}× | {cpu_ratio:.0f}× |"
+            )
         else:
-            print(f"{name:12s} {ti:12s} expected {expected:8s} {ok:2d}/{len(rs)}  [{outcomes}]  "
-                  f"sim {sim:6.1f} s  wall {wall:5.2f} s  sim/wall {ratio:4.0f}x  sim/cpu {cpu_ratio:4.0f}x"
-                  + (f"  failed seeds {failed}" if failed else ""))
+            print(
+                f"{name:12s} {ti:12s} expected {expected:8s} {ok:2d}/{len(rs)}  [{outcomes}]  "
+                f"sim {sim:6.1f} s  wall {wall:5.2f} s  sim/wall {ratio:4.0f}x  sim/cpu {cpu_ratio:4.0f}x"
+                + (f"  failed seeds {failed}" if failed else "")
+            )
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ def _timed(table: dict, key: str, fn):
             return fn(*args, **kwargs)
         finally:
             table[key] = table.get(key, 0.0) + time.process_time() - c0
+
     return wrapper
 
 
@@ -50,7 +51,9 @@ def main(argv=None) -> int:
     stages: dict = {}
     if args.stages:
         # Outermost first: a stage's own time is its total minus the stages it calls.
-        navigation_cycle.NavigationCycle.run = _timed(stages, "nav_total", navigation_cycle.NavigationCycle.run)
+        navigation_cycle.NavigationCycle.run = _timed(
+            stages, "nav_total", navigation_cycle.NavigationCycle.run
+        )
         _core._NavigationCycle.run = _timed(stages, "nav_native", _core._NavigationCycle.run)
         robot.P3dxModel.step = _timed(stages, "robot", robot.P3dxModel.step)
         _core.sim_lms_scan = _timed(stages, "lms_native", _core.sim_lms_scan)
@@ -60,12 +63,19 @@ def main(argv=None) -> int:
     params = None
     if args.config:
         from ptinav.config import load_config
+
         params = load_config(args.config).navigation_params()
     if args.worlds:
         from ptinav.benchmark import runner
         from ptinav.sim import families
-        tasks = runner.make_tasks(args.worlds, 0, families.FAMILIES, ("polar",), runner.WorldSource().make_world)
-        jobs = [(f"{t.family}-{t.index}", t.make_world(t.family, t.world_seed).scenario, t.run_seed) for t in tasks]
+
+        tasks = runner.make_tasks(
+            args.worlds, 0, families.FAMILIES, ("polar",), runner.WorldSource().make_world
+        )
+        jobs = [
+            (f"{t.family}-{t.index}", t.make_world(t.family, t.world_seed).scenario, t.run_seed)
+            for t in tasks
+        ]
     else:
         scn = load_scenario(args.scenario)
         jobs = [(args.scenario, scn, seed) for seed in args.seeds]
@@ -80,28 +90,36 @@ def main(argv=None) -> int:
         stages.clear()
         nav_stages.clear()
         c0, w0 = time.process_time(), time.perf_counter()
-        r = run.run_simulation(scn, seed=seed, keep_records=False, params=params,
-                               on_cycle=on_cycle if args.stages else None)
+        r = run.run_simulation(
+            scn, seed=seed, keep_records=False, params=params, on_cycle=on_cycle if args.stages else None
+        )
         cpu, wall = time.process_time() - c0, time.perf_counter() - w0
         total_sim += r.time_s
         total_cpu += cpu
-        print(f"{name} seed {seed}: reached={r.reached_goal} sim={r.time_s!r} s path={r.path_length_m!r} m "
-              f"final={r.final_distance_m!r} m roll={r.max_roll_deg!r} pitch={r.max_pitch_deg!r} "
-              f"cycles={r.cycles} | cpu={cpu:.3f} s wall={wall:.3f} s "
-              f"sim/cpu={r.time_s / cpu:.1f} sim/wall={r.time_s / wall:.1f}", flush=True)
+        print(
+            f"{name} seed {seed}: reached={r.reached_goal} sim={r.time_s!r} s path={r.path_length_m!r} m "
+            f"final={r.final_distance_m!r} m roll={r.max_roll_deg!r} pitch={r.max_pitch_deg!r} "
+            f"cycles={r.cycles} | cpu={cpu:.3f} s wall={wall:.3f} s "
+            f"sim/cpu={r.time_s / cpu:.1f} sim/wall={r.time_s / wall:.1f}",
+            flush=True,
+        )
         if args.stages:
             s = dict(stages)
-            rows = [("casting + LMS device side (native)", s.get("lms_native", 0.0)),
-                    ("LMS model in Python", s.get("lms_total", 0.0) - s.get("lms_native", 0.0)),
-                    ("P3-DX step (Python + native contact)", s.get("robot", 0.0)),
-                    ("navigation cycle (native)", s.get("nav_native", 0.0)),
-                    ("navigation cycle wrapper (Python)", s.get("nav_total", 0.0) - s.get("nav_native", 0.0)),
-                    ("terrain rasterisation", s.get("terrain", 0.0))]
+            rows = [
+                ("casting + LMS device side (native)", s.get("lms_native", 0.0)),
+                ("LMS model in Python", s.get("lms_total", 0.0) - s.get("lms_native", 0.0)),
+                ("P3-DX step (Python + native contact)", s.get("robot", 0.0)),
+                ("navigation cycle (native)", s.get("nav_native", 0.0)),
+                ("navigation cycle wrapper (Python)", s.get("nav_total", 0.0) - s.get("nav_native", 0.0)),
+                ("terrain rasterisation", s.get("terrain", 0.0)),
+            ]
             rows.append(("loop in sim/run.py, set-up, rest", cpu - sum(v for _, v in rows)))
             for label, v in rows:
                 print(f"    {label:40s} {v:6.3f} s {100.0 * v / cpu:5.1f} %")
-            print("    navigation cycle's own stage timings: " + ", ".join(
-                f"{k} {v:.3f} s" for k, v in nav_stages.items()))
+            print(
+                "    navigation cycle's own stage timings: "
+                + ", ".join(f"{k} {v:.3f} s" for k, v in nav_stages.items())
+            )
     print(f"all: sim={total_sim:.1f} s cpu={total_cpu:.2f} s sim/cpu={total_sim / total_cpu:.1f}")
     return 0
 

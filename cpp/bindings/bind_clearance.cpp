@@ -1,5 +1,5 @@
-// Stages 6b and 8 in the private module: the corridor check's, the search's and the route's parameters. The check itself runs
-// inside NavigationCycle; its per-sector result comes back in the cycle's diagnostics.
+// Stages 6b and 8 in the private module: the corridor check's, the search's and the route's parameters. The
+// check itself runs inside NavigationCycle; its per-sector result comes back in the cycle's diagnostics.
 #include <pybind11/pybind11.h>
 
 #include "bindings.hpp"

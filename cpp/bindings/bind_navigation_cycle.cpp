@@ -99,10 +99,8 @@ void define_navigation_cycle(py::module_& m) {
       .def(
           "run",
           [](NavigationCycle& self, const Eigen::Ref<const Eigen::VectorXd>& scan_times,
-             const Eigen::Ref<const ScanBlockD>& ranges,
-             const Eigen::Ref<const ScanBlockD>& reflectivity,
-             const Eigen::Ref<const ScanBlockMask>& valid,
-             const Eigen::Ref<const Eigen::VectorXd>& gyro_t,
+             const Eigen::Ref<const ScanBlockD>& ranges, const Eigen::Ref<const ScanBlockD>& reflectivity,
+             const Eigen::Ref<const ScanBlockMask>& valid, const Eigen::Ref<const Eigen::VectorXd>& gyro_t,
              const Eigen::Ref<const GyroBlock>& gyro_rates,
              const Eigen::Ref<const Eigen::VectorXd>& encoder_t,
              const Eigen::Ref<const EncoderBlock>& encoder_lr) {
@@ -124,9 +122,9 @@ void define_navigation_cycle(py::module_& m) {
           py::arg("scan_times"), py::arg("ranges"), py::arg("reflectivity"), py::arg("valid"),
           py::arg("gyro_t"), py::arg("gyro_rates"), py::arg("encoder_t"), py::arg("encoder_lr"))
       .def("pose", [](const NavigationCycle& self) { return self.pose_estimator().pose(); })
-      .def("pose_at",
-           [](const NavigationCycle& self, double t) { return self.pose_estimator().pose_at(t); },
-           py::arg("t"))
+      .def(
+          "pose_at", [](const NavigationCycle& self, double t) { return self.pose_estimator().pose_at(t); },
+          py::arg("t"))
       .def("elevation_grid", [](const NavigationCycle& self) { return self.last_elevation_grid(); })
       .def("seen_grid", [](const NavigationCycle& self) { return self.last_seen_grid(); })
       .def("window_ti", [](const NavigationCycle& self) { return self.histogram().window_ti(); })

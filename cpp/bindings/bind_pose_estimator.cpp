@@ -55,8 +55,7 @@ void define_pose_estimator(py::module_& m) {
           },
           py::arg("t"), py::arg("rates"),
           "Gyro samples in order; a bad one raises after the earlier ones were added.")
-      .def("add_encoders", &PoseEstimator::add_encoders, py::arg("t"), py::arg("left"),
-           py::arg("right"))
+      .def("add_encoders", &PoseEstimator::add_encoders, py::arg("t"), py::arg("left"), py::arg("right"))
       .def(
           "add_encoder_samples",
           [](PoseEstimator& self, const Eigen::Ref<const Eigen::VectorXd>& t,

@@ -32,8 +32,8 @@ void define_scan(py::module_& m) {
 
   m.def(
       "segment_scan",
-      [](const Eigen::Ref<const Eigen::VectorXd>& ranges,
-         const Eigen::Ref<const ScanMask>& valid, const SegmenterParams& params) {
+      [](const Eigen::Ref<const Eigen::VectorXd>& ranges, const Eigen::Ref<const ScanMask>& valid,
+         const SegmenterParams& params) {
         Eigen::VectorXi labels(ranges.size());
         const int segments = segment_scan(ranges, valid, params, labels);
         return py::make_tuple(labels, segments);
@@ -54,10 +54,9 @@ void define_scan(py::module_& m) {
 
   m.def(
       "preprocess_scan",
-      [](const Eigen::Ref<const Eigen::VectorXd>& ranges,
-         const Eigen::Ref<const ScanMask>& valid,
-         const Eigen::Ref<const Eigen::VectorXd>& reflectivity,
-         const SegmenterParams& segmenter, const MixedPixelParams& mixed_pixel) {
+      [](const Eigen::Ref<const Eigen::VectorXd>& ranges, const Eigen::Ref<const ScanMask>& valid,
+         const Eigen::Ref<const Eigen::VectorXd>& reflectivity, const SegmenterParams& segmenter,
+         const MixedPixelParams& mixed_pixel) {
         Eigen::VectorXi labels(ranges.size());
         ScanMask keep(ranges.size());
         const int segments = segment_scan(ranges, valid, segmenter, labels);

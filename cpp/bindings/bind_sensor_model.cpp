@@ -15,8 +15,7 @@ void define_sensor_model(py::module_& m) {
       .def(py::init([](double x, double y, double z, double roll, double pitch, double yaw) {
              return Pose{x, y, z, roll, pitch, yaw};
            }),
-           py::arg("x"), py::arg("y"), py::arg("z"), py::arg("roll"), py::arg("pitch"),
-           py::arg("yaw"))
+           py::arg("x"), py::arg("y"), py::arg("z"), py::arg("roll"), py::arg("pitch"), py::arg("yaw"))
       .def_readwrite("x", &Pose::x)
       .def_readwrite("y", &Pose::y)
       .def_readwrite("z", &Pose::z)

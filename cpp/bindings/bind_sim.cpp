@@ -21,8 +21,7 @@ namespace {
 
 using FloatGrid = py::array_t<float, py::array::c_style | py::array::forcecast>;
 
-std::vector<float> grid_values(const FloatGrid& a, const char* name, py::ssize_t rows,
-                               py::ssize_t cols) {
+std::vector<float> grid_values(const FloatGrid& a, const char* name, py::ssize_t rows, py::ssize_t cols) {
   if (a.ndim() != 2 || a.shape(0) != rows || a.shape(1) != cols) {
     throw std::invalid_argument(std::string(name) + ": expected a (rows, cols) array");
   }
@@ -44,8 +43,8 @@ std::vector<double> vec_values(const DoubleVec& a, const char* name) {
 }
 
 py::tuple contact_tuple(const sim::ContactState& s) {
-  return py::make_tuple(static_cast<int>(s.problem), s.wheel, s.step_up, s.touch_x, s.touch_y, s.z,
-                        s.roll, s.pitch, s.grade);
+  return py::make_tuple(static_cast<int>(s.problem), s.wheel, s.step_up, s.touch_x, s.touch_y, s.z, s.roll,
+                        s.pitch, s.grade);
 }
 
 py::array_t<bool> to_bool_numpy(const std::vector<std::uint8_t>& v) {
@@ -59,17 +58,15 @@ py::array_t<bool> to_bool_numpy(const std::vector<std::uint8_t>& v) {
 
 void define_sim(py::module_& m) {
   py::class_<sim::HeightField>(m, "_HeightField")
-      .def(py::init([](const FloatGrid& heights, const FloatGrid& reflectivity,
-                       double resolution_m, int block_cells) {
+      .def(py::init([](const FloatGrid& heights, const FloatGrid& reflectivity, double resolution_m,
+                       int block_cells) {
              if (heights.ndim() != 2) throw std::invalid_argument("heights: expected a 2-D array");
              const py::ssize_t rows = heights.shape(0), cols = heights.shape(1);
              return sim::HeightField(static_cast<int>(rows), static_cast<int>(cols), resolution_m,
                                      grid_values(heights, "heights", rows, cols),
-                                     grid_values(reflectivity, "reflectivity", rows, cols),
-                                     block_cells);
+                                     grid_values(reflectivity, "reflectivity", rows, cols), block_cells);
            }),
-           py::arg("heights"), py::arg("reflectivity"), py::arg("resolution_m"),
-           py::arg("block_cells") = 8)
+           py::arg("heights"), py::arg("reflectivity"), py::arg("resolution_m"), py::arg("block_cells") = 8)
       .def_property_readonly("rows", &sim::HeightField::rows)
       .def_property_readonly("cols", &sim::HeightField::cols)
       .def_property_readonly("resolution_m", &sim::HeightField::resolution_m)
@@ -111,8 +108,8 @@ void define_sim(py::module_& m) {
 
   m.def(
       "sim_cast_ray",
-      [](const sim::HeightField& field, const Eigen::Vector3d& origin,
-         const Eigen::Vector3d& direction, double max_range_m) {
+      [](const sim::HeightField& field, const Eigen::Vector3d& origin, const Eigen::Vector3d& direction,
+         double max_range_m) {
         sim::RayHit h;
         {
           py::gil_scoped_release release;
@@ -126,9 +123,8 @@ void define_sim(py::module_& m) {
 
   m.def(
       "sim_cast_beam",
-      [](const sim::HeightField& field, const Eigen::Vector3d& origin,
-         const Eigen::Vector3d& direction, const Eigen::Vector3d& spot_u,
-         const Eigen::Vector3d& spot_v, const sim::BeamParams& params) {
+      [](const sim::HeightField& field, const Eigen::Vector3d& origin, const Eigen::Vector3d& direction,
+         const Eigen::Vector3d& spot_u, const Eigen::Vector3d& spot_v, const sim::BeamParams& params) {
         sim::validate(params);
         sim::BeamReturn b;
         {
@@ -137,15 +133,13 @@ void define_sim(py::module_& m) {
         }
         return py::make_tuple(b.echo, b.range_m, b.remission, b.mixed, b.gap_m);
       },
-      py::arg("field"), py::arg("origin"), py::arg("direction"), py::arg("spot_u"),
-      py::arg("spot_v"), py::arg("params"),
-      "One beam with its footprint -> (echo, range [m], remission 0..1, mixed, gap [m]).");
+      py::arg("field"), py::arg("origin"), py::arg("direction"), py::arg("spot_u"), py::arg("spot_v"),
+      py::arg("params"), "One beam with its footprint -> (echo, range [m], remission 0..1, mixed, gap [m]).");
 
   m.def(
       "sim_cast_scan",
-      [](const sim::HeightField& field, const Pose& first, const Pose& last,
-         const MountParams& mount, const std::vector<double>& bearings,
-         const sim::BeamParams& params) {
+      [](const sim::HeightField& field, const Pose& first, const Pose& last, const MountParams& mount,
+         const std::vector<double>& bearings, const sim::BeamParams& params) {
         sim::ScanReturns s;
         {
           py::gil_scoped_release release;
@@ -154,9 +148,8 @@ void define_sim(py::module_& m) {
         return py::make_tuple(to_numpy(s.range_m), to_numpy(s.remission), to_bool_numpy(s.echo),
                               to_bool_numpy(s.mixed), to_numpy(s.gap_m));
       },
-      py::arg("field"), py::arg("first"), py::arg("last"), py::arg("mount"),
-      py::arg("bearings"), py::arg("params"),
-      "Noise-free echoes of a scan -> (range [m], remission 0..1, echo, mixed, gap [m]).");
+      py::arg("field"), py::arg("first"), py::arg("last"), py::arg("mount"), py::arg("bearings"),
+      py::arg("params"), "Noise-free echoes of a scan -> (range [m], remission 0..1, echo, mixed, gap [m]).");
 
   py::class_<sim::ScanBearings>(m, "_ScanBearings")
       .def(py::init<std::vector<double>>(), py::arg("bearings"),
@@ -164,10 +157,9 @@ void define_sim(py::module_& m) {
 
   m.def(
       "sim_lms_scan",
-      [](const sim::HeightField& field, const Pose& first, const Pose& last,
-         const MountParams& mount, const sim::ScanBearings& bearings,
-         const sim::BeamParams& params, int first_beam, const std::vector<double>& normals,
-         double range_noise_std_m, double max_range_m, bool quantize_mm) {
+      [](const sim::HeightField& field, const Pose& first, const Pose& last, const MountParams& mount,
+         const sim::ScanBearings& bearings, const sim::BeamParams& params, int first_beam,
+         const std::vector<double>& normals, double range_noise_std_m, double max_range_m, bool quantize_mm) {
         sim::LmsMeasurement s;
         {
           py::gil_scoped_release release;
@@ -194,8 +186,8 @@ void define_sim(py::module_& m) {
       .def(py::init([](const DoubleVec& centres_b, const DoubleVec& rim_d, const DoubleVec& rim_s,
                        const DoubleVec& drop, int n_wheel, int n_caster, const DoubleVec& grade_x,
                        const DoubleVec& grade_xc, const DoubleVec& body_x, const DoubleVec& body_y,
-                       const DoubleVec& body_z, double max_step_m, double track_width_m,
-                       double caster_x_m, double caster_dz_m) {
+                       const DoubleVec& body_z, double max_step_m, double track_width_m, double caster_x_m,
+                       double caster_dz_m) {
              sim::P3dxGeometry g;
              if (centres_b.size() != 9) throw std::invalid_argument("centres_b: expected 3 x 3 values");
              std::copy(centres_b.data(), centres_b.data() + 9, g.centres_b.begin());
@@ -216,38 +208,37 @@ void define_sim(py::module_& m) {
              g.validate();
              return g;
            }),
-           py::arg("centres_b"), py::arg("rim_d"), py::arg("rim_s"), py::arg("drop"),
-           py::arg("n_wheel"), py::arg("n_caster"), py::arg("grade_x"), py::arg("grade_xc"),
-           py::arg("body_x"), py::arg("body_y"), py::arg("body_z"), py::arg("max_step_m"),
-           py::arg("track_width_m"), py::arg("caster_x_m"), py::arg("caster_dz_m"));
+           py::arg("centres_b"), py::arg("rim_d"), py::arg("rim_s"), py::arg("drop"), py::arg("n_wheel"),
+           py::arg("n_caster"), py::arg("grade_x"), py::arg("grade_xc"), py::arg("body_x"), py::arg("body_y"),
+           py::arg("body_z"), py::arg("max_step_m"), py::arg("track_width_m"), py::arg("caster_x_m"),
+           py::arg("caster_dz_m"));
 
   m.def(
       "sim_settle",
       [](const sim::HeightField& field, const sim::P3dxGeometry& g, double x, double y, double yaw,
          double v_left, double v_right, double roll_guess, double pitch_guess, bool check_body) {
-        return contact_tuple(sim::settle(field, g, x, y, yaw, v_left, v_right, roll_guess,
-                                         pitch_guess, check_body));
+        return contact_tuple(
+            sim::settle(field, g, x, y, yaw, v_left, v_right, roll_guess, pitch_guess, check_body));
       },
-      py::arg("field"), py::arg("geometry"), py::arg("x"), py::arg("y"), py::arg("yaw"),
-      py::arg("v_left"), py::arg("v_right"), py::arg("roll_guess"), py::arg("pitch_guess"),
-      py::arg("check_body"), "One settling pass of the P3-DX at (x, y, yaw).");
+      py::arg("field"), py::arg("geometry"), py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("v_left"),
+      py::arg("v_right"), py::arg("roll_guess"), py::arg("pitch_guess"), py::arg("check_body"),
+      "One settling pass of the P3-DX at (x, y, yaw).");
 
   m.def(
       "sim_settle_converged",
       [](const sim::HeightField& field, const sim::P3dxGeometry& g, double x, double y, double yaw,
          double v_left, double v_right, double roll, double pitch, int iterations, double tol) {
-        return contact_tuple(sim::settle_converged(field, g, x, y, yaw, v_left, v_right, roll, pitch,
-                                                   iterations, tol));
+        return contact_tuple(
+            sim::settle_converged(field, g, x, y, yaw, v_left, v_right, roll, pitch, iterations, tol));
       },
-      py::arg("field"), py::arg("geometry"), py::arg("x"), py::arg("y"), py::arg("yaw"),
-      py::arg("v_left"), py::arg("v_right"), py::arg("roll"), py::arg("pitch"),
-      py::arg("iterations"), py::arg("tol"),
+      py::arg("field"), py::arg("geometry"), py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("v_left"),
+      py::arg("v_right"), py::arg("roll"), py::arg("pitch"), py::arg("iterations"), py::arg("tol"),
       "Settling passes until the attitude converges, then the body check.");
 
   m.def(
       "sim_check_body",
-      [](const sim::HeightField& field, const sim::P3dxGeometry& g, double x, double y, double yaw,
-         double z, double roll, double pitch) {
+      [](const sim::HeightField& field, const sim::P3dxGeometry& g, double x, double y, double yaw, double z,
+         double roll, double pitch) {
         sim::ContactState s;
         s.z = z;
         s.roll = roll;
@@ -255,13 +246,12 @@ void define_sim(py::module_& m) {
         sim::check_body(field, g, s, x, y, yaw);
         return contact_tuple(s);
       },
-      py::arg("field"), py::arg("geometry"), py::arg("x"), py::arg("y"), py::arg("yaw"),
-      py::arg("z"), py::arg("roll"), py::arg("pitch"), "The body underside against the terrain.");
+      py::arg("field"), py::arg("geometry"), py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("z"),
+      py::arg("roll"), py::arg("pitch"), "The body underside against the terrain.");
 
   m.def(
       "sim_body_rates",
-      [](double roll0, double pitch0, double yaw0, double roll1, double pitch1, double yaw1,
-         double h) {
+      [](double roll0, double pitch0, double yaw0, double roll1, double pitch1, double yaw1, double h) {
         const Eigen::Vector3d w = sim::body_rates(roll0, pitch0, yaw0, roll1, pitch1, yaw1, h);
         return py::make_tuple(w.x(), w.y(), w.z());
       },

@@ -57,7 +57,8 @@ void define_steering(py::module_& m) {
       .def_property_readonly("valleys",
                              [](const SteeringCommand& c) {
                                py::list out;
-                               for (const Valley& v : c.valleys) out.append(py::make_tuple(v.start_sector, v.end_sector));
+                               for (const Valley& v : c.valleys)
+                                 out.append(py::make_tuple(v.start_sector, v.end_sector));
                                return out;
                              })
       .def_property_readonly("blocked_sectors",
@@ -81,8 +82,8 @@ void define_steering(py::module_& m) {
       .def(py::init<const SteeringParams&>(), py::arg("params"))
       .def(
           "step",
-          [](Steering& self, const Eigen::VectorXd& h, double x, double y, double yaw, double goal_x, double goal_y,
-             double dt, double roll, double pitch) {
+          [](Steering& self, const Eigen::VectorXd& h, double x, double y, double yaw, double goal_x,
+             double goal_y, double dt, double roll, double pitch) {
             Pose pose;
             pose.x = x;
             pose.y = y;
@@ -93,16 +94,17 @@ void define_steering(py::module_& m) {
           },
           py::arg("h"), py::arg("x"), py::arg("y"), py::arg("yaw"), py::arg("goal_x"), py::arg("goal_y"),
           py::arg("dt"), py::arg("roll") = 0.0, py::arg("pitch") = 0.0, "One steering decision.")
-      .def_static("climb_on_own_plane",
-                  [](double roll, double pitch, double yaw, double heading) {
-                    Pose pose;
-                    pose.roll = roll;
-                    pose.pitch = pitch;
-                    pose.yaw = yaw;
-                    return climb_on_own_plane(pose, heading);
-                  },
-                  py::arg("roll"), py::arg("pitch"), py::arg("yaw"), py::arg("heading"),
-                  "Grade the robot would climb at `heading` on the plane it stands on [rad].")
+      .def_static(
+          "climb_on_own_plane",
+          [](double roll, double pitch, double yaw, double heading) {
+            Pose pose;
+            pose.roll = roll;
+            pose.pitch = pitch;
+            pose.yaw = yaw;
+            return climb_on_own_plane(pose, heading);
+          },
+          py::arg("roll"), py::arg("pitch"), py::arg("yaw"), py::arg("heading"),
+          "Grade the robot would climb at `heading` on the plane it stands on [rad].")
       .def("reset", &Steering::reset)
       .def_property_readonly("last_v_mps", &Steering::last_v_mps)
       .def_property_readonly("last_omega_radps", &Steering::last_omega_radps);
@@ -111,7 +113,8 @@ void define_steering(py::module_& m) {
       "find_valleys",
       [](const std::vector<std::uint8_t>& blocked) {
         py::list out;
-        for (const Valley& v : find_valleys(blocked)) out.append(py::make_tuple(v.start_sector, v.end_sector));
+        for (const Valley& v : find_valleys(blocked))
+          out.append(py::make_tuple(v.start_sector, v.end_sector));
         return out;
       },
       py::arg("blocked"), "Circular runs of free sectors as (start, end) pairs.");

@@ -62,9 +62,9 @@ void define_terrain_map(py::module_& m) {
       .def_readonly("cells_removed", &RegistrationStats::cells_removed)
       .def_readonly("tiles_allocated", &RegistrationStats::tiles_allocated);
 
-  m.def("motion_continuity_bound", &motion_continuity_bound, py::arg("pose"),
-        py::arg("previous_pose"), py::arg("mount"), py::arg("range"), py::arg("bearing"),
-        py::arg("range_error"), "Eq. 12: Δz_max [m] of one return for the pose change.");
+  m.def("motion_continuity_bound", &motion_continuity_bound, py::arg("pose"), py::arg("previous_pose"),
+        py::arg("mount"), py::arg("range"), py::arg("bearing"), py::arg("range_error"),
+        "Eq. 12: Δz_max [m] of one return for the pose change.");
 
   py::class_<TerrainMap>(m, "_TerrainMap")
       .def(py::init<const TerrainMapParams&>(), py::arg("params"))
@@ -72,19 +72,18 @@ void define_terrain_map(py::module_& m) {
           "register_scan",
           [](TerrainMap& self, const Pose& pose, const Pose& previous, const MountParams& mount,
              const Eigen::Ref<const Eigen::VectorXd>& ranges,
-             const Eigen::Ref<const Eigen::VectorXd>& bearings,
-             const Eigen::Ref<const KeepMask>& keep) {
+             const Eigen::Ref<const Eigen::VectorXd>& bearings, const Eigen::Ref<const KeepMask>& keep) {
             py::gil_scoped_release release;
             return self.register_scan(pose, previous, mount, ranges, bearings, keep);
           },
-          py::arg("pose"), py::arg("previous_pose"), py::arg("mount"), py::arg("ranges"),
-          py::arg("bearings"), py::arg("keep"),
-          "Eqs. 11-14 and the certainty filter for one scan; returns _RegistrationStats.")
-      .def("register_point", &TerrainMap::register_point, py::arg("x"), py::arg("y"),
-           py::arg("z"), py::arg("dz_max"), "Eqs. 13-14 for one point in n [m].")
+          py::arg("pose"), py::arg("previous_pose"), py::arg("mount"), py::arg("ranges"), py::arg("bearings"),
+          py::arg("keep"), "Eqs. 11-14 and the certainty filter for one scan; returns _RegistrationStats.")
+      .def("register_point", &TerrainMap::register_point, py::arg("x"), py::arg("y"), py::arg("z"),
+           py::arg("dz_max"), "Eqs. 13-14 for one point in n [m].")
       .def(
           "filter_cells",
-          [](TerrainMap& self, const Eigen::Ref<const Eigen::Matrix<int, Eigen::Dynamic, 2, Eigen::RowMajor>>& cells) {
+          [](TerrainMap& self,
+             const Eigen::Ref<const Eigen::Matrix<int, Eigen::Dynamic, 2, Eigen::RowMajor>>& cells) {
             std::vector<CellIndex> v(static_cast<std::size_t>(cells.rows()));
             for (Eigen::Index k = 0; k < cells.rows(); ++k) v[k] = CellIndex{cells(k, 0), cells(k, 1)};
             return self.filter_cells(v);
@@ -105,8 +104,9 @@ void define_terrain_map(py::module_& m) {
           },
           py::arg("i"), py::arg("j"))
       .def("elevation_at", &TerrainMap::elevation_at, py::arg("i"), py::arg("j"))
-      .def("certainty_at", [](const TerrainMap& self, int i, int j) { return int(self.certainty_at(i, j)); },
-           py::arg("i"), py::arg("j"))
+      .def(
+          "certainty_at", [](const TerrainMap& self, int i, int j) { return int(self.certainty_at(i, j)); },
+          py::arg("i"), py::arg("j"))
       .def(
           "extract_window",
           [](const TerrainMap& self, int ci, int cj, int size) {

@@ -48,7 +48,8 @@ void define_traversability(py::module_& m) {
 
   m.def(
       "traversability",
-      [](GridDRef elevation, GridU8Ref seen, double cell_size_m, double yaw_rad, const TraversabilityParams& params) {
+      [](GridDRef elevation, GridU8Ref seen, double cell_size_m, double yaw_rad,
+         const TraversabilityParams& params) {
         GridD out(elevation.rows(), elevation.cols());
         {
           py::gil_scoped_release release;
@@ -98,19 +99,20 @@ void define_traversability(py::module_& m) {
           },
           py::arg("ti_window"), py::arg("cell_size_m"), "Eqs. 18–20 on given per-sector TIs.")
       .def_property_readonly("window_ti", [](const PolarHistogram& self) { return GridD(self.window_ti()); })
-      .def_property_readonly("sector_table",
-                             [](const PolarHistogram& self) {
-                               return Eigen::Matrix<int, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>(
-                                   self.sector_table());
-                             })
+      .def_property_readonly(
+          "sector_table",
+          [](const PolarHistogram& self) {
+            return Eigen::Matrix<int, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>(self.sector_table());
+          })
       .def_property_readonly("weight_table_cells",
                              [](const PolarHistogram& self) { return GridD(self.weight_table_cells()); })
       .def_property_readonly("max_distance_cells", &PolarHistogram::max_distance_cells)
-      .def_property_readonly("sector_scale",
-                             [](const PolarHistogram& self) {
-                               return Eigen::VectorXd(Eigen::Map<const Eigen::VectorXd>(
-                                   self.sector_scale().data(), static_cast<Eigen::Index>(self.sector_scale().size())));
-                             })
+      .def_property_readonly(
+          "sector_scale",
+          [](const PolarHistogram& self) {
+            return Eigen::VectorXd(Eigen::Map<const Eigen::VectorXd>(
+                self.sector_scale().data(), static_cast<Eigen::Index>(self.sector_scale().size())));
+          })
       .def_property_readonly("fallback_count",
                              [](const PolarHistogram& self) { return self.fitter().fallback_count(); })
       .def("sector_heading_rad", &PolarHistogram::sector_heading_rad, py::arg("k"));

@@ -7,9 +7,8 @@ namespace py = pybind11;
 PYBIND11_MODULE(_core, m) {
   m.doc() = "ptinav's compiled navigation core (private; use ptinav.core).";
   m.attr("__version__") = PTINAV_VERSION;
-  m.attr("eigen_version") = std::to_string(EIGEN_WORLD_VERSION) + "." +
-                            std::to_string(EIGEN_MAJOR_VERSION) + "." +
-                            std::to_string(EIGEN_MINOR_VERSION);
+  m.attr("eigen_version") = std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) +
+                            "." + std::to_string(EIGEN_MINOR_VERSION);
   ptinav::bindings::define_sensor_model(m);
   ptinav::bindings::define_traversability(m);
   ptinav::bindings::define_clearance(m);

@@ -7,8 +7,8 @@
 
 namespace ptinav::sim {
 
-LmsMeasurement measure_scan(const ScanReturns& cast, int first_beam,
-                            const std::vector<double>& normals, const LmsDeviceParams& params) {
+LmsMeasurement measure_scan(const ScanReturns& cast, int first_beam, const std::vector<double>& normals,
+                            const LmsDeviceParams& params) {
   const size_t n = normals.size();
   const size_t n_cast = cast.range_m.size();
   if (first_beam < 0 || static_cast<size_t>(first_beam) + n_cast > n) {

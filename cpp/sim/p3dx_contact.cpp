@@ -43,13 +43,19 @@ std::array<double, 9> rotation_zyx(double roll, double pitch, double yaw) {
   const double cr = std::cos(roll), sr = std::sin(roll);
   const double cp = std::cos(pitch), sp = std::sin(pitch);
   const double cy = std::cos(yaw), sy = std::sin(yaw);
-  return {cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
-          sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
-          -sp,     cp * sr,                cp * cr};
+  return {cy * cp,
+          cy * sp * sr - sy * cr,
+          cy * sp * cr + sy * sr,
+          sy * cp,
+          sy * sp * sr + cy * cr,
+          sy * sp * cr - cy * sr,
+          -sp,
+          cp * sr,
+          cp * cr};
 }
 
-void check_body(const HeightField& field, const P3dxGeometry& g, ContactState& state, double x,
-                double y, double yaw) {
+void check_body(const HeightField& field, const P3dxGeometry& g, ContactState& state, double x, double y,
+                double yaw) {
   if (state.problem != ContactProblem::kNone) return;
   const std::array<double, 9> rot = rotation_zyx(state.roll, state.pitch, yaw);
   const size_t n = g.body_x.size();
@@ -57,9 +63,12 @@ void check_body(const HeightField& field, const P3dxGeometry& g, ContactState& s
   double worst = 0.0;
   for (size_t k = 0; k < n; ++k) {
     // body = R · p (a matrix product, see the header), then shifted to (x, y, z).
-    const double wx = dot3(at(rot, 0, 0), g.body_x[k], at(rot, 0, 1), g.body_y[k], at(rot, 0, 2), g.body_z[k]) + x;
-    const double wy = dot3(at(rot, 1, 0), g.body_x[k], at(rot, 1, 1), g.body_y[k], at(rot, 1, 2), g.body_z[k]) + y;
-    const double wz = dot3(at(rot, 2, 0), g.body_x[k], at(rot, 2, 1), g.body_y[k], at(rot, 2, 2), g.body_z[k]) + state.z;
+    const double wx =
+        dot3(at(rot, 0, 0), g.body_x[k], at(rot, 0, 1), g.body_y[k], at(rot, 0, 2), g.body_z[k]) + x;
+    const double wy =
+        dot3(at(rot, 1, 0), g.body_x[k], at(rot, 1, 1), g.body_y[k], at(rot, 1, 2), g.body_z[k]) + y;
+    const double wz =
+        dot3(at(rot, 2, 0), g.body_x[k], at(rot, 2, 1), g.body_y[k], at(rot, 2, 2), g.body_z[k]) + state.z;
     const double hb = field.height(wx, wy);
     if (std::isnan(hb)) {
       state.problem = ContactProblem::kBodyOffTerrain;
@@ -80,9 +89,8 @@ void check_body(const HeightField& field, const P3dxGeometry& g, ContactState& s
   }
 }
 
-ContactState settle(const HeightField& field, const P3dxGeometry& g, double x, double y,
-                    double yaw, double v_left, double v_right, double roll_guess,
-                    double pitch_guess, bool check) {
+ContactState settle(const HeightField& field, const P3dxGeometry& g, double x, double y, double yaw,
+                    double v_left, double v_right, double roll_guess, double pitch_guess, bool check) {
   ContactState state;
   const std::array<double, 9> rot = rotation_zyx(roll_guess, pitch_guess, yaw);
   // Disc centres relative to (x, y, z): centres_b · Rᵀ.
@@ -163,9 +171,9 @@ ContactState settle(const HeightField& field, const P3dxGeometry& g, double x, d
   return state;
 }
 
-ContactState settle_converged(const HeightField& field, const P3dxGeometry& g, double x,
-                              double y, double yaw, double v_left, double v_right, double roll,
-                              double pitch, int iterations, double tol) {
+ContactState settle_converged(const HeightField& field, const P3dxGeometry& g, double x, double y, double yaw,
+                              double v_left, double v_right, double roll, double pitch, int iterations,
+                              double tol) {
   ContactState state = settle(field, g, x, y, yaw, v_left, v_right, roll, pitch, false);
   for (int i = 0; i < iterations - 1; ++i) {
     if (state.problem != ContactProblem::kNone ||
@@ -180,8 +188,8 @@ ContactState settle_converged(const HeightField& field, const P3dxGeometry& g, d
   return state;
 }
 
-Eigen::Vector3d body_rates(double roll0, double pitch0, double yaw0, double roll1, double pitch1,
-                           double yaw1, double h) {
+Eigen::Vector3d body_rates(double roll0, double pitch0, double yaw0, double roll1, double pitch1, double yaw1,
+                           double h) {
   const std::array<double, 9> r0 = rotation_zyx(roll0, pitch0, yaw0);
   const std::array<double, 9> r1 = rotation_zyx(roll1, pitch1, yaw1);
   double m[3][3];  // R_oldᵀ · R_new

@@ -243,8 +243,7 @@ Level make_level(const RayXY& ray, double size, double inv, int nc, int nr) {
 // The step to the next cell is written without branches (it is a coin toss for the
 // branch predictor); its arithmetic is that of the plain loop.
 template <typename Visit>
-bool walk_grid(const RayXY& ray, const Level& lv, double ta, double tb, double t_skip,
-               Visit&& visit) {
+bool walk_grid(const RayXY& ray, const Level& lv, double ta, double tb, double t_skip, Visit&& visit) {
   // The cell holding the middle of the first (tiny) piece of the segment: robust when the
   // segment starts exactly on a cell boundary.
   const double tm = ta + 0.5 * std::min(tb - ta, 1e-9);
@@ -252,10 +251,10 @@ bool walk_grid(const RayXY& ray, const Level& lv, double ta, double tb, double t
   const int nc = lv.nc, nr = lv.nr;
   int i = std::clamp(floor_int((ray.ox + tm * ray.dx) * lv.inv), 0, nc - 1);
   int j = std::clamp(floor_int((ray.oy + tm * ray.dy) * lv.inv), 0, nr - 1);
-  double tmx = ray.sx > 0 ? ((i + 1) * size - ray.ox) * ray.idx
-                          : (ray.sx < 0 ? (i * size - ray.ox) * ray.idx : kInf);
-  double tmy = ray.sy > 0 ? ((j + 1) * size - ray.oy) * ray.idy
-                          : (ray.sy < 0 ? (j * size - ray.oy) * ray.idy : kInf);
+  double tmx =
+      ray.sx > 0 ? ((i + 1) * size - ray.ox) * ray.idx : (ray.sx < 0 ? (i * size - ray.ox) * ray.idx : kInf);
+  double tmy =
+      ray.sy > 0 ? ((j + 1) * size - ray.oy) * ray.idy : (ray.sy < 0 ? (j * size - ray.oy) * ray.idy : kInf);
   const double tdx = lv.tdx, tdy = lv.tdy;
   double t = ta;
   if (t_skip > ta) {
@@ -316,8 +315,8 @@ double first_root(double a, double b, double c, double len) {
 
 }  // namespace
 
-RayHit cast_ray(const HeightField& field, const Eigen::Vector3d& origin,
-                const Eigen::Vector3d& direction, double max_range_m) {
+RayHit cast_ray(const HeightField& field, const Eigen::Vector3d& origin, const Eigen::Vector3d& direction,
+                double max_range_m) {
   RayHit out;
   const double norm = direction.norm();
   if (!(norm > 0.0) || !std::isfinite(norm)) {
@@ -416,12 +415,12 @@ RayHit cast_ray(const HeightField& field, const Eigen::Vector3d& origin,
   ray.sy = d.y() > 0.0 ? 1 : (d.y() < 0.0 ? -1 : 0);
   ray.idx = ray.sx != 0 ? 1.0 / d.x() : kInf;
   ray.idy = ray.sy != 0 ? 1.0 / d.y() : kInf;
-  const Level cells = make_level(ray, field.level_size(0), field.level_inv(0), field.cols() - 1,
-                                 field.rows() - 1);
-  const Level blocks = make_level(ray, field.level_size(1), field.level_inv(1), field.block_cols(),
-                                  field.block_rows());
-  const Level supers = make_level(ray, field.level_size(2), field.level_inv(2), field.super_cols(),
-                                  field.super_rows());
+  const Level cells =
+      make_level(ray, field.level_size(0), field.level_inv(0), field.cols() - 1, field.rows() - 1);
+  const Level blocks =
+      make_level(ray, field.level_size(1), field.level_inv(1), field.block_cols(), field.block_rows());
+  const Level supers =
+      make_level(ray, field.level_size(2), field.level_inv(2), field.super_cols(), field.super_rows());
   auto visit_block = [&](int bc, int br, double ta, double tb) {
     if (!below(ta, tb, field.block_max(br, bc))) return false;
     return walk_grid(ray, cells, ta, tb, skip_until(field.block_max(br, bc)), hit_cell);
@@ -438,20 +437,24 @@ void validate(const BeamParams& p) {
   auto bad = [](const char* field, const char* rule) {
     throw std::invalid_argument(std::string("BeamParams.") + field + ": " + rule);
   };
-  if (!(p.cast_range_m > 0.0) || !std::isfinite(p.cast_range_m)) bad("cast_range_m", "must be finite and > 0");
+  if (!(p.cast_range_m > 0.0) || !std::isfinite(p.cast_range_m))
+    bad("cast_range_m", "must be finite and > 0");
   if (!(p.divergence_rad >= 0.0 && p.divergence_rad < 0.1)) bad("divergence_rad", "must lie in [0, 0.1)");
   if (!(p.exit_diameter_m >= 0.0 && p.exit_diameter_m < 0.1)) bad("exit_diameter_m", "must lie in [0, 0.1)");
   if (p.footprint_rays != 1 && p.footprint_rays != 5 && p.footprint_rays != 9) {
     bad("footprint_rays", "must be 1, 5 or 9");
   }
-  if (!(p.incidence_exponent >= 0.0 && p.incidence_exponent <= 4.0)) bad("incidence_exponent", "must lie in [0, 4]");
+  if (!(p.incidence_exponent >= 0.0 && p.incidence_exponent <= 4.0))
+    bad("incidence_exponent", "must lie in [0, 4]");
   if (!(p.min_remission >= 0.0 && p.min_remission < 1.0)) bad("min_remission", "must lie in [0, 1)");
-  if (!(p.mixed_gap_min_m > 0.0) || !std::isfinite(p.mixed_gap_min_m)) bad("mixed_gap_min_m", "must be finite and > 0");
+  if (!(p.mixed_gap_min_m > 0.0) || !std::isfinite(p.mixed_gap_min_m))
+    bad("mixed_gap_min_m", "must be finite and > 0");
   if (!(p.mixed_gap_saturation_m > p.mixed_gap_min_m) || !std::isfinite(p.mixed_gap_saturation_m)) {
     bad("mixed_gap_saturation_m", "must be finite and > mixed_gap_min_m");
   }
   if (!(p.mixed_boost >= 0.0 && p.mixed_boost <= 1.0)) bad("mixed_boost", "must lie in [0, 1]");
-  if (!(p.mixed_full_share > 0.0 && p.mixed_full_share <= 0.5)) bad("mixed_full_share", "must lie in (0, 0.5]");
+  if (!(p.mixed_full_share > 0.0 && p.mixed_full_share <= 0.5))
+    bad("mixed_full_share", "must lie in (0, 0.5]");
 }
 
 namespace {
@@ -469,8 +472,7 @@ Footprint footprint(const BeamParams& params) {
 
 BeamReturn cast_beam_with(const HeightField& field, const Eigen::Vector3d& origin,
                           const Eigen::Vector3d& direction, const Eigen::Vector3d& spot_u,
-                          const Eigen::Vector3d& spot_v, const BeamParams& params,
-                          const Footprint& fp) {
+                          const Eigen::Vector3d& spot_v, const BeamParams& params, const Footprint& fp) {
   const Eigen::Vector3d d = direction.normalized();
   const double tan_half = fp.tan_half;
   const double r_exit = fp.r_exit;
@@ -556,9 +558,9 @@ BeamReturn cast_beam_with(const HeightField& field, const Eigen::Vector3d& origi
       // pulse, which reads as much more energy, even when the second echo is small.
       const double f = e_main / (e_main + e_other);
       const double balance = std::min(1.0, std::min(f, 1.0 - f) / params.mixed_full_share);
-      const double s = std::clamp((gap - params.mixed_gap_min_m) /
-                                      (params.mixed_gap_saturation_m - params.mixed_gap_min_m),
-                                  0.0, 1.0);
+      const double s = std::clamp(
+          (gap - params.mixed_gap_min_m) / (params.mixed_gap_saturation_m - params.mixed_gap_min_m), 0.0,
+          1.0);
       out.remission = e_mean + (1.0 - e_mean) * params.mixed_boost * s * balance;
     }
   }
@@ -583,15 +585,13 @@ ScanBearings::ScanBearings(std::vector<double> bearings_rad) : rad(std::move(bea
   }
 }
 
-ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last,
-                      const MountParams& mount, const std::vector<double>& bearings_rad,
-                      const BeamParams& params) {
+ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last, const MountParams& mount,
+                      const std::vector<double>& bearings_rad, const BeamParams& params) {
   return cast_scan(field, first, last, mount, ScanBearings(bearings_rad), params);
 }
 
-ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last,
-                      const MountParams& mount, const ScanBearings& bearings,
-                      const BeamParams& params) {
+ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last, const MountParams& mount,
+                      const ScanBearings& bearings, const BeamParams& params) {
   validate(params);
   const size_t n = bearings.rad.size();
   ScanReturns out;

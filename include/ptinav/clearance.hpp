@@ -58,12 +58,13 @@ struct ClearanceParams {
   /// default until the world benchmark shows it at least as successful as the paper's
   /// method alone: on, no generated world has yet ended unsafe, but fewer reach the goal
   bool enabled = false;
-  double lookahead_m = 1.5;          ///< L_c: how far each corridor is examined [m]
-  double min_free_m = 0.5;           ///< a sector with a shorter free corridor is blocked [m]
-  double safety_margin_m = 0.08;     ///< d_s: lateral margin beyond the TI patch and the body [m]
-  double body_half_width_m = 0.19;   ///< r: half the body's width (P3-DX 0.381 m) [m]
-  double body_front_m = 0.19;        ///< how far the body reaches ahead of the RGC (P3-DX) [m]
-  double pivot_radius_m = 0.33;      ///< the body's reach from the RGC when it turns in place (P3-DX rear corners) [m]
+  double lookahead_m = 1.5;         ///< L_c: how far each corridor is examined [m]
+  double min_free_m = 0.5;          ///< a sector with a shorter free corridor is blocked [m]
+  double safety_margin_m = 0.08;    ///< d_s: lateral margin beyond the TI patch and the body [m]
+  double body_half_width_m = 0.19;  ///< r: half the body's width (P3-DX 0.381 m) [m]
+  double body_front_m = 0.19;       ///< how far the body reaches ahead of the RGC (P3-DX) [m]
+  double pivot_radius_m =
+      0.33;  ///< the body's reach from the RGC when it turns in place (P3-DX rear corners) [m]
   /// Check the turn-in-place circle (off by default: on 90 generated worlds it cost more
   /// goals than it saved, docs/clearance.md)
   bool check_pivot = false;
@@ -76,8 +77,10 @@ struct ClearanceParams {
   double seen_half_width_m = 0.27;
   double max_slope_deg = 14.0;       ///< steepest roll or pitch on a corridor patch (P3-DX grade limit) [deg]
   double max_roughness_mm2 = 150.0;  ///< roughest small patch under the body, σ/N [mm²]
-  int roughness_patch_half_size = 2; ///< the roughness test's own patch: (2l+1)² cells (5 × 5, 0.4 m) [cells]
-  double start_clear_length_m = 3.5; ///< the start's blind zone: this far ahead of the start pose (the map begins about 3.2 m ahead of it) [m]
+  int roughness_patch_half_size =
+      2;  ///< the roughness test's own patch: (2l+1)² cells (5 × 5, 0.4 m) [cells]
+  double start_clear_length_m = 3.5;  ///< the start's blind zone: this far ahead of the start pose (the map
+                                      ///< begins about 3.2 m ahead of it) [m]
   double start_clear_half_width_m = 0.4;  ///< … and this far to either side and behind [m]
 };
 
@@ -97,12 +100,12 @@ struct ClearZone {
 
 /// What the corridor check found, per sector.
 struct ClearanceResult {
-  std::vector<double> free_m;           ///< d_k: free straight distance [m], ≤ lookahead_m
-  std::vector<std::uint8_t> blocked;    ///< 1: d_k shorter than required
-  std::vector<std::uint8_t> reason;     ///< what ended d_k: 0 nothing, 1 unknown, 2 slope, 3 roughness (a step)
+  std::vector<double> free_m;         ///< d_k: free straight distance [m], ≤ lookahead_m
+  std::vector<std::uint8_t> blocked;  ///< 1: d_k shorter than required
+  std::vector<std::uint8_t> reason;   ///< what ended d_k: 0 nothing, 1 unknown, 2 slope, 3 roughness (a step)
   int blocked_sectors = 0;
-  bool pivot_free = true;               ///< a turn in place sweeps only seen, smooth ground
-  std::uint8_t pivot_reason = 0;        ///< what forbids it: 1 unseen, 3 roughness
+  bool pivot_free = true;         ///< a turn in place sweeps only seen, smooth ground
+  std::uint8_t pivot_reason = 0;  ///< what forbids it: 1 unseen, 3 roughness
 };
 
 /// The corridor check with its per-sector cell tables (built once per window geometry).
@@ -122,8 +125,8 @@ class Clearance {
   /// @param zone        cells assumed clear while unseen
   /// @param out         result (resized to `sectors`)
   void compute(const Eigen::Ref<const GridD>& elevation, const Eigen::Ref<const GridU8>& seen,
-               const PatchFitter& fitter, int min_count, bool conventional, double rgc_x_m,
-               double rgc_y_m, double goal_distance_m, const ClearZone& zone, ClearanceResult& out);
+               const PatchFitter& fitter, int min_count, bool conventional, double rgc_x_m, double rgc_y_m,
+               double goal_distance_m, const ClearZone& zone, ClearanceResult& out);
 
   const ClearanceParams& params() const { return params_; }
   /// Heading of sector k's corridor: its centre, (k + ½)·ξ [rad].
@@ -131,21 +134,21 @@ class Clearance {
 
  private:
   struct Cell {
-    int r, c;       // window cell (row, column)
-    double s;       // distance along the corridor [m]
-    bool core;      // within safety_margin_m of the path (TI and unknown test)
-    bool body;      // within body_half_width_m + safety_margin_m (roughness test)
+    int r, c;   // window cell (row, column)
+    double s;   // distance along the corridor [m]
+    bool core;  // within safety_margin_m of the path (TI and unknown test)
+    bool body;  // within body_half_width_m + safety_margin_m (roughness test)
   };
   struct Reach {
-    int r, c;       // window cell (row, column) the body reaches
-    double s;       // distance of the RGC along the corridor when the body's front gets there [m]
+    int r, c;  // window cell (row, column) the body reaches
+    double s;  // distance of the RGC along the corridor when the body's front gets there [m]
   };
   ClearanceParams params_;
   int sectors_, ws_, half_patch_;
   double cell_;
-  std::vector<std::vector<Cell>> cells_;  // per sector, by increasing s
-  std::vector<std::vector<Reach>> reach_;  // per sector, by increasing s: cells that must be seen
-  PatchFitter small_;                      // the roughness test's patches
+  std::vector<std::vector<Cell>> cells_;         // per sector, by increasing s
+  std::vector<std::vector<Reach>> reach_;        // per sector, by increasing s: cells that must be seen
+  PatchFitter small_;                            // the roughness test's patches
   std::vector<Reach> pivot_seen_, pivot_rough_;  // the turn-in-place circle: cells that must be seen / smooth
 };
 

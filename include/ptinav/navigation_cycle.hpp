@@ -38,11 +38,11 @@ using ScanBlockMask = Eigen::Matrix<bool, Eigen::Dynamic, Eigen::Dynamic, Eigen:
 /// Layout of one LMS 200 scan and the part of it the cycle uses (docs/conventions.md,
 /// "Scanner mount and scan layout").
 struct ScanLayout {
-  int beams = 181;                        ///< values per scan (180°/1° variant)
+  int beams = 181;                            ///< values per scan (180°/1° variant)
   double first_bearing_rad = deg2rad(-90.0);  ///< bearing of value 0 (rightmost) [rad]
   double angular_step_rad = deg2rad(1.0);     ///< δ: bearing step [rad]
-  int first_used_beam = 15;               ///< first value used (paper: 151 central values)
-  int last_used_beam = 165;               ///< last value used, inclusive
+  int first_used_beam = 15;                   ///< first value used (paper: 151 central values)
+  int last_used_beam = 165;                   ///< last value used, inclusive
   /// Time from one scan to the next [s]: the LMS 200's mirror turns at 75 Hz in its 180°/1°
   /// variant (TL p. 19; paper §4.2 and §7.2 round it to 13.3 ms). The nominal cycle period
   /// is scans_per_cycle of it (docs/conventions.md, "Scanner mount and scan layout").
@@ -100,12 +100,12 @@ struct CycleDiagnostics {
   int search_legs = 0;           ///< search legs ended
   RouteState route;              ///< stage 8, the route (when RouteParams::enabled)
   // Wall time of each stage of this cycle (steady clock) [s].
-  double preprocess_s = 0.0;     ///< segmentation + mixed-pixel filter, all scans
-  double register_s = 0.0;       ///< pose interpolation + registration, all scans
-  double window_s = 0.0;         ///< extraction of the local grid from the map
-  double histogram_s = 0.0;      ///< TI + PTI + the corridor check
-  double steering_s = 0.0;       ///< valleys, heading, v, ω
-  double total_s = 0.0;          ///< the whole cycle
+  double preprocess_s = 0.0;  ///< segmentation + mixed-pixel filter, all scans
+  double register_s = 0.0;    ///< pose interpolation + registration, all scans
+  double window_s = 0.0;      ///< extraction of the local grid from the map
+  double histogram_s = 0.0;   ///< TI + PTI + the corridor check
+  double steering_s = 0.0;    ///< valleys, heading, v, ω
+  double total_s = 0.0;       ///< the whole cycle
 };
 
 /// Result of one cycle: the motion command and the diagnostics.
@@ -133,13 +133,9 @@ class NavigationCycle {
   void set_goal(double goal_x_m, double goal_y_m);
 
   /// Odometry: one gyro sample (body rates [rad/s]) at t_s [s].
-  void add_gyro(double t_s, const Eigen::Vector3d& body_rate_rad_s) {
-    pose_.add_gyro(t_s, body_rate_rad_s);
-  }
+  void add_gyro(double t_s, const Eigen::Vector3d& body_rate_rad_s) { pose_.add_gyro(t_s, body_rate_rad_s); }
   /// Odometry: wheel travel (left, right) [m] since the previous sample, at t_s [s].
-  void add_encoders(double t_s, double left_m, double right_m) {
-    pose_.add_encoders(t_s, left_m, right_m);
-  }
+  void add_encoders(double t_s, double left_m, double right_m) { pose_.add_encoders(t_s, left_m, right_m); }
 
   /// Runs one cycle on K scans.
   ///

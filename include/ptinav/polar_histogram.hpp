@@ -124,9 +124,9 @@ class PolarHistogram {
   double dmax_cells_ = 0.0;
   Eigen::Matrix<int, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> sector_;
   GridD weight_;
-  std::vector<double> cos_cell_, sin_cell_;  // cos ρ_k, sin ρ_k of every cell's sector
-  std::vector<double> scale_;                // per-sector factor (equalize_sectors)
-  std::vector<double> wsum_;                 // W_k in cells
+  std::vector<double> cos_cell_, sin_cell_;          // cos ρ_k, sin ρ_k of every cell's sector
+  std::vector<double> scale_;                        // per-sector factor (equalize_sectors)
+  std::vector<double> wsum_;                         // W_k in cells
   mutable std::vector<double> sum_, known_, wcall_;  // scratch: S_k, K_k and W_k of the last sum
   void sum_sectors(const double* ti, Eigen::Ref<Eigen::VectorXd> h, double cell_size_m,
                    double max_distance_cells = std::numeric_limits<double>::infinity()) const;

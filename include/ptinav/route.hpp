@@ -66,22 +66,26 @@ namespace ptinav {
 /// Parameters of the route (docs/route.md). The obstacle and slope limits and the body's
 /// size come from ClearanceParams: one definition for both stages.
 struct RouteParams {
-  bool enabled = false;            ///< false: the steering's target is the goal itself
-  int cell_factor = 3;             ///< a plan cell is this many map cells square (0.24 m on 80 mm cells), 1 … 8
-  double replan_period_s = 1.0;    ///< the cost field is computed anew this often [s]
-  double unknown_cost = 3.0;       ///< an unseen plan cell costs this many times its length, ≥ 1
-  double lookahead_m = 1.2;        ///< the steering's target lies this far along the route [m]
-  double margin_m = 1.5;           ///< the plan grid reaches this far beyond the map's seen cells, the robot and the goal [m]
-  double max_extent_m = 100.0;     ///< the plan grid's side is at most this, centred on the robot [m]
-  double probe_radius_m = 1.0;     ///< an unseen plan cell this near the robot's centre … [m]
-  double probe_time_s = 8.0;       ///< … for this long (in all) becomes an obstacle [s]
-  double give_up_s = 15.0;         ///< no way to the goal this long: the route is exhausted [s]
-  double max_step_m = 0.02;        ///< a height change across a map cell's edge beyond what the slope predicts, larger than this, is a step [m]
-  double low_step_radius_m = 4.0;  ///< low steps and ramps' sides are looked for this near the robot only: farther, the map is too sparse and noisy [m]
+  bool enabled = false;          ///< false: the steering's target is the goal itself
+  int cell_factor = 3;           ///< a plan cell is this many map cells square (0.24 m on 80 mm cells), 1 … 8
+  double replan_period_s = 1.0;  ///< the cost field is computed anew this often [s]
+  double unknown_cost = 3.0;     ///< an unseen plan cell costs this many times its length, ≥ 1
+  double lookahead_m = 1.2;      ///< the steering's target lies this far along the route [m]
+  double margin_m =
+      1.5;  ///< the plan grid reaches this far beyond the map's seen cells, the robot and the goal [m]
+  double max_extent_m = 100.0;  ///< the plan grid's side is at most this, centred on the robot [m]
+  double probe_radius_m = 1.0;  ///< an unseen plan cell this near the robot's centre … [m]
+  double probe_time_s = 8.0;    ///< … for this long (in all) becomes an obstacle [s]
+  double give_up_s = 15.0;      ///< no way to the goal this long: the route is exhausted [s]
+  double max_step_m = 0.02;     ///< a height change across a map cell's edge beyond what the slope predicts,
+                                ///< larger than this, is a step [m]
+  double low_step_radius_m = 4.0;  ///< low steps and ramps' sides are looked for this near the robot only:
+                                   ///< farther, the map is too sparse and noisy [m]
   double ramp_slope_deg = 3.0;
   /// While a way leads to the goal, the PTI takes no cell farther than this from the
   /// robot: the route has judged what lies beyond (0: the PTI sees its whole window) [m]
-  double pti_radius_m = 2.0;     ///< a plan cell this steep is part of a ramp: entered and left along its fall line [deg]
+  double pti_radius_m =
+      2.0;  ///< a plan cell this steep is part of a ramp: entered and left along its fall line [deg]
 };
 
 /// Checks a parameter set; throws std::invalid_argument naming the bad field.
@@ -89,14 +93,14 @@ void validate(const RouteParams& params);
 
 /// What the route says this cycle.
 struct RouteState {
-  bool has_route = false;       ///< a way leads from the robot to the goal
-  bool exhausted = false;       ///< no way for RouteParams::give_up_s: give up
+  bool has_route = false;            ///< a way leads from the robot to the goal
+  bool exhausted = false;            ///< no way for RouteParams::give_up_s: give up
   Eigen::Vector2d target{0.0, 0.0};  ///< the steering's target (navigation frame) [m]
-  double cost_m = 0.0;          ///< cost of the way from the robot (length, unseen cells weighed) [m]
-  int plan_cells = 0;           ///< plan cells in the last grid
-  int obstacle_cells = 0;       ///< obstacle plan cells in the last grid (probed ones included)
-  int probed_cells = 0;         ///< plan cells made obstacles by the probe rule, so far
-  double plan_s = 0.0;          ///< wall time of the last replan [s]
+  double cost_m = 0.0;               ///< cost of the way from the robot (length, unseen cells weighed) [m]
+  int plan_cells = 0;                ///< plan cells in the last grid
+  int obstacle_cells = 0;            ///< obstacle plan cells in the last grid (probed ones included)
+  int probed_cells = 0;              ///< plan cells made obstacles by the probe rule, so far
+  double plan_s = 0.0;               ///< wall time of the last replan [s]
 };
 
 /// The route planner; one update per navigation cycle.

@@ -70,7 +70,7 @@ class RangeLineEkf {
     const double d = 2.0 * x2_ * cos_delta - x1_;  // D of Eqs. 2 and 5
     if (!(d > 0.0)) return false;
     const double inv_d2 = 1.0 / (d * d);
-    const double f1 = x2_ * x1_ / d;                // Eq. 2, the predicted l_{i+2}
+    const double f1 = x2_ * x1_ / d;                          // Eq. 2, the predicted l_{i+2}
     const double a11 = 2.0 * x2_ * x2_ * cos_delta * inv_d2;  // Jacobian A, Eq. 5
     const double a12 = -x1_ * x1_ * inv_d2;
     // A·P·Aᵀ with A = [[a11, a12], [1, 0]], plus Q = diag(σ_q², σ_q²) (Eq. 7).
@@ -139,8 +139,7 @@ class RangeLineEkf {
 ///                  each segment a contiguous run of returns), kIsolated or kInvalid
 /// @return the number of segments
 /// Throws std::invalid_argument if the lengths differ. Runs in O(n) without allocating.
-int segment_scan(const Eigen::Ref<const Eigen::VectorXd>& ranges_m,
-                 const Eigen::Ref<const ScanMask>& valid, const SegmenterParams& params,
-                 Eigen::Ref<Eigen::VectorXi> labels);
+int segment_scan(const Eigen::Ref<const Eigen::VectorXd>& ranges_m, const Eigen::Ref<const ScanMask>& valid,
+                 const SegmenterParams& params, Eigen::Ref<Eigen::VectorXi> labels);
 
 }  // namespace ptinav

@@ -32,12 +32,13 @@ namespace ptinav {
 
 /// Parameters of the search (docs/search.md).
 struct SearchParams {
-  bool enabled = false;                        ///< false: always steer at the goal, never give up here
-  double progress_m = 0.5;                     ///< improvement of the best distance that counts as progress [m]
-  double stall_s = 20.0;                       ///< no progress this long starts the search, or ends a leg [s]
-  double leg_m = 10.0;                         ///< length of a search leg beyond where the search began [m]
-  double open_sector_rad = deg2rad(30.0);      ///< a free sector this close to the goal's bearing ends a search leg for now [rad]
-  double target_distance_m = 5.0;              ///< how far ahead along the leg the steering's target is put [m]
+  bool enabled = false;     ///< false: always steer at the goal, never give up here
+  double progress_m = 0.5;  ///< improvement of the best distance that counts as progress [m]
+  double stall_s = 20.0;    ///< no progress this long starts the search, or ends a leg [s]
+  double leg_m = 10.0;      ///< length of a search leg beyond where the search began [m]
+  double open_sector_rad =
+      deg2rad(30.0);  ///< a free sector this close to the goal's bearing ends a search leg for now [rad]
+  double target_distance_m = 5.0;  ///< how far ahead along the leg the steering's target is put [m]
 };
 
 /// Checks a parameter set; throws std::invalid_argument naming the bad field.
@@ -64,7 +65,7 @@ class GoalSearch {
   void observe(const Pose& pose, double t_s, const std::vector<std::uint8_t>& blocked);
 
   SearchMode mode() const { return mode_; }
-  int side() const { return side_; }      ///< +1: the leg runs left of the goal's bearing, −1 right
+  int side() const { return side_; }  ///< +1: the leg runs left of the goal's bearing, −1 right
   int legs_done() const { return legs_done_; }
   bool exhausted() const { return mode_ == SearchMode::kExhausted; }
 
@@ -74,13 +75,13 @@ class GoalSearch {
   double goal_x_ = 0.0, goal_y_ = 0.0;
   double best_d_ = 0.0, t_best_ = 0.0;
   SearchMode mode_ = SearchMode::kToGoal;
-  bool started_ = false;         // a search has begun (its origin and axis hold)
+  bool started_ = false;  // a search has begun (its origin and axis hold)
   int side_ = 1;
   int legs_done_ = 0;
-  double origin_x_ = 0.0, origin_y_ = 0.0;  // where the search began
-  double axis_ = 0.0;            // bearing of the goal at the start of the search [rad]
+  double origin_x_ = 0.0, origin_y_ = 0.0;   // where the search began
+  double axis_ = 0.0;                        // bearing of the goal at the start of the search [rad]
   double best_along_ = 0.0, t_along_ = 0.0;  // the leg's progress along its direction
-  double t_leg_ = 0.0;           // when the leg (re)started
+  double t_leg_ = 0.0;                       // when the leg (re)started
   double last_heading_ = 0.0;
 };
 

@@ -28,8 +28,7 @@ Eigen::Isometry3d transform_br(const MountParams& mount);
 
 /// Point in the navigation frame hit by a return of range `range_m` at bearing
 /// `bearing_rad` (from x_r, counter-clockwise) with the robot at `pose` (Eq. 11).
-Eigen::Vector3d beam_point(const Pose& pose, const MountParams& mount, double range_m,
-                           double bearing_rad);
+Eigen::Vector3d beam_point(const Pose& pose, const MountParams& mount, double range_m, double bearing_rad);
 
 /// Transforms a whole scan at one pose (Eq. 11).
 ///

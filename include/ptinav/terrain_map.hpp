@@ -26,10 +26,10 @@ namespace ptinav {
 
 /// Parameters of the extended terrain map and its certainty-assisted filter (docs/terrain-map.md).
 struct TerrainMapParams {
-  double cell_size_m = 0.08;       ///< side of a square cell [m] (paper: 80 × 80 mm)
-  int certainty_increment = 3;     ///< a of Eq. 13 [count per consistent hit], 1 … 255
-  double range_error_m = 0.032;    ///< δl of Eq. 12: maximum LMS 200 range error [m]
-  int tile_size_cells = 64;        ///< side of a storage tile [cells]: a power of two ≤ 4096
+  double cell_size_m = 0.08;     ///< side of a square cell [m] (paper: 80 × 80 mm)
+  int certainty_increment = 3;   ///< a of Eq. 13 [count per consistent hit], 1 … 255
+  double range_error_m = 0.032;  ///< δl of Eq. 12: maximum LMS 200 range error [m]
+  int tile_size_cells = 64;      ///< side of a storage tile [cells]: a power of two ≤ 4096
 
   // Certainty-assisted filter (paper ref. [10]); the rule is in docs/terrain-map.md.
   bool filter_enabled = true;        ///< run the filter after every registered scan
@@ -41,18 +41,18 @@ struct TerrainMapParams {
 
 /// Per-scan counts returned by TerrainMap::register_scan.
 struct RegistrationStats {
-  int returns_total = 0;        ///< returns in the scan
-  int returns_masked = 0;       ///< dropped by keep_mask (segmenter/mixed-pixel filter)
-  int returns_invalid = 0;      ///< non-finite or non-positive range, non-finite bearing,
-                                ///< or a point too far away for the cell index range
-  int returns_registered = 0;   ///< returns that updated a cell by Eqs. 13–14
-  int consistent_hits = 0;      ///< registered returns whose Eq. 13 condition held
-  int inconsistent_hits = 0;    ///< registered returns that violated Δz_max (c unchanged)
-  int elevation_raises = 0;     ///< returns that raised h by Eq. 14 on a seen cell
-  int new_cells = 0;            ///< cells seen for the first time (c was 0)
-  int cells_changed = 0;        ///< distinct cells whose h or c changed, filter included
-  int cells_removed = 0;        ///< cells set back to unseen by the certainty filter
-  int tiles_allocated = 0;      ///< storage tiles created by this scan
+  int returns_total = 0;       ///< returns in the scan
+  int returns_masked = 0;      ///< dropped by keep_mask (segmenter/mixed-pixel filter)
+  int returns_invalid = 0;     ///< non-finite or non-positive range, non-finite bearing,
+                               ///< or a point too far away for the cell index range
+  int returns_registered = 0;  ///< returns that updated a cell by Eqs. 13–14
+  int consistent_hits = 0;     ///< registered returns whose Eq. 13 condition held
+  int inconsistent_hits = 0;   ///< registered returns that violated Δz_max (c unchanged)
+  int elevation_raises = 0;    ///< returns that raised h by Eq. 14 on a seen cell
+  int new_cells = 0;           ///< cells seen for the first time (c was 0)
+  int cells_changed = 0;       ///< distinct cells whose h or c changed, filter included
+  int cells_removed = 0;       ///< cells set back to unseen by the certainty filter
+  int tiles_allocated = 0;     ///< storage tiles created by this scan
 };
 
 /// Cell indices (i, j): cell (i, j) covers x ∈ [i·cs, (i+1)·cs), y ∈ [j·cs, (j+1)·cs).
@@ -65,9 +65,9 @@ struct CellIndex {
 
 /// Every seen cell of the map, in parallel arrays (for plots and exports).
 struct SeenCells {
-  std::vector<int> i;                 ///< x index of each seen cell
-  std::vector<int> j;                 ///< y index of each seen cell
-  std::vector<double> elevation_m;    ///< h [m]
+  std::vector<int> i;                   ///< x index of each seen cell
+  std::vector<int> j;                   ///< y index of each seen cell
+  std::vector<double> elevation_m;      ///< h [m]
   std::vector<std::uint8_t> certainty;  ///< c, 1 … 255
 };
 
@@ -95,9 +95,8 @@ using KeepMask = Eigen::Matrix<bool, Eigen::Dynamic, 1>;
 /// @param bearing_rad    bearing of the return [rad]
 /// @param range_error_m  δl [m]
 /// @return Δz_max [m], ≥ 0
-double motion_continuity_bound(const Pose& pose, const Pose& previous_pose,
-                               const MountParams& mount, double range_m, double bearing_rad,
-                               double range_error_m);
+double motion_continuity_bound(const Pose& pose, const Pose& previous_pose, const MountParams& mount,
+                               double range_m, double bearing_rad, double range_error_m);
 
 /// Extended terrain map: elevation and certainty grids with on-demand tiles (docs/terrain-map.md).
 class TerrainMap {
@@ -130,15 +129,13 @@ class TerrainMap {
   /// @param keep_mask      n flags; false drops the return (segmenter / mixed-pixel filter)
   /// @return counts of what the scan did
   /// @throws std::invalid_argument on length mismatch or a non-finite pose
-  RegistrationStats register_scan(const Pose& pose, const Pose& previous_pose,
-                                  const MountParams& mount,
+  RegistrationStats register_scan(const Pose& pose, const Pose& previous_pose, const MountParams& mount,
                                   const Eigen::Ref<const Eigen::VectorXd>& ranges_m,
                                   const Eigen::Ref<const Eigen::VectorXd>& bearings_rad,
                                   const Eigen::Ref<const KeepMask>& keep_mask);
 
   /// register_scan with every return kept.
-  RegistrationStats register_scan(const Pose& pose, const Pose& previous_pose,
-                                  const MountParams& mount,
+  RegistrationStats register_scan(const Pose& pose, const Pose& previous_pose, const MountParams& mount,
                                   const Eigen::Ref<const Eigen::VectorXd>& ranges_m,
                                   const Eigen::Ref<const Eigen::VectorXd>& bearings_rad);
 
@@ -177,12 +174,11 @@ class TerrainMap {
   /// size_cells / 2: rows go with +y, columns with +x (docs/conventions.md). Unseen cells get
   /// elevation 0 and seen = false.
   /// @throws std::invalid_argument for an even or non-positive size or wrong out shapes
-  void extract_window(int center_i, int center_j, int size_cells,
-                      Eigen::Ref<ElevationGrid> elevation, Eigen::Ref<SeenGrid> seen) const;
+  void extract_window(int center_i, int center_j, int size_cells, Eigen::Ref<ElevationGrid> elevation,
+                      Eigen::Ref<SeenGrid> seen) const;
   /// extract_window that also copies the certainty layer.
-  void extract_window(int center_i, int center_j, int size_cells,
-                      Eigen::Ref<ElevationGrid> elevation, Eigen::Ref<SeenGrid> seen,
-                      Eigen::Ref<CertaintyGrid> certainty) const;
+  void extract_window(int center_i, int center_j, int size_cells, Eigen::Ref<ElevationGrid> elevation,
+                      Eigen::Ref<SeenGrid> seen, Eigen::Ref<CertaintyGrid> certainty) const;
 
   /// All seen cells, tile by tile.
   SeenCells seen_cells() const;
@@ -211,27 +207,25 @@ class TerrainMap {
   struct Tile;
   struct Lookup;
 
-  std::uint64_t key_of(int i, int j) const;   // hash key of the tile holding cell (i, j)
-  std::size_t index_of(int i, int j) const;   // offset of cell (i, j) inside its tile
+  std::uint64_t key_of(int i, int j) const;  // hash key of the tile holding cell (i, j)
+  std::size_t index_of(int i, int j) const;  // offset of cell (i, j) inside its tile
   Tile* tile_for_write(int i, int j, Lookup& cache, int* allocated);
   const Tile* tile_for_read(int i, int j, Lookup& cache) const;
-  bool update_cell(int i, int j, double z, double dz_max, Lookup& cache,
-                   RegistrationStats* stats);
+  bool update_cell(int i, int j, double z, double dz_max, Lookup& cache, RegistrationStats* stats);
   bool filter_rejects(int i, int j, Lookup& cache) const;
-  void extract_impl(int center_i, int center_j, int size_cells,
-                    Eigen::Ref<ElevationGrid> elevation, Eigen::Ref<SeenGrid> seen,
-                    CertaintyGrid* certainty) const;
+  void extract_impl(int center_i, int center_j, int size_cells, Eigen::Ref<ElevationGrid> elevation,
+                    Eigen::Ref<SeenGrid> seen, CertaintyGrid* certainty) const;
 
   TerrainMapParams params_;
   int shift_ = 0;  // log2(tile_size_cells)
   int mask_ = 0;   // tile_size_cells − 1
   std::unordered_map<std::uint64_t, std::unique_ptr<Tile>> tiles_;
   std::vector<CellIndex> last_changed_;
-  std::vector<CellIndex> touched_;  // scratch: cells hit by the current scan
-  std::vector<CellIndex> changed_;  // scratch: cells changed by the current scan
-  std::vector<CellIndex> filter_scratch_;  // scratch: candidates of filter_cells
+  std::vector<CellIndex> touched_;          // scratch: cells hit by the current scan
+  std::vector<CellIndex> changed_;          // scratch: cells changed by the current scan
+  std::vector<CellIndex> filter_scratch_;   // scratch: candidates of filter_cells
   std::vector<std::uint8_t> filter_marks_;  // scratch: neighbourhood bitmap of filter_cells
-  std::vector<CellIndex> pending_filter_;  // touched cells awaiting a deferred filter
+  std::vector<CellIndex> pending_filter_;   // touched cells awaiting a deferred filter
   bool filter_deferred_ = false;
   std::vector<double> bearing_cache_, bearing_cos_, bearing_sin_;  // bearings of the last scan
   std::uint64_t revision_ = 0;

@@ -29,11 +29,13 @@ using Points3 = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
 /// Parameters of the traversability index (docs/traversability.md).
 struct TraversabilityParams {
-  int patch_half_size = 4;         ///< L: the patch is (2L+1)×(2L+1) cells; 4 envelopes a P3-DX at 80 mm cells [cells]
-  double f1 = 3.7;                 ///< F1: weight of the slope term [TI per degree]
-  double f2 = 0.15;                ///< F2: weight of the roughness term σ/N [TI per mm²]
-  double min_seen_fraction = 0.6;  ///< a patch needs N ≥ ceil(fraction·(2L+1)²) seen cells, else its TI is unknown
-  bool conventional = false;       ///< true: slope acos(n_z) (yaw-free) instead of max(|φ|, |θ|)
+  int patch_half_size =
+      4;             ///< L: the patch is (2L+1)×(2L+1) cells; 4 envelopes a P3-DX at 80 mm cells [cells]
+  double f1 = 3.7;   ///< F1: weight of the slope term [TI per degree]
+  double f2 = 0.15;  ///< F2: weight of the roughness term σ/N [TI per mm²]
+  double min_seen_fraction =
+      0.6;                    ///< a patch needs N ≥ ceil(fraction·(2L+1)²) seen cells, else its TI is unknown
+  bool conventional = false;  ///< true: slope acos(n_z) (yaw-free) instead of max(|φ|, |θ|)
 };
 
 /// Checks a parameter set; throws std::invalid_argument naming the bad field.
@@ -98,8 +100,8 @@ double slope_deg(const Eigen::Vector3d& n, double cos_yaw, double sin_yaw, bool 
 /// @param cos_yaw, sin_yaw  cos ψ, sin ψ of the heading
 /// @param params       F1, F2 and the conventional switch
 /// @return τ (dimensionless)
-double traversability_index(const Eigen::Vector3d& normal, double residual_m2, int count,
-                            double cos_yaw, double sin_yaw, const TraversabilityParams& params);
+double traversability_index(const Eigen::Vector3d& normal, double residual_m2, int count, double cos_yaw,
+                            double sin_yaw, const TraversabilityParams& params);
 
 /// Traversability index τ (Eq. 16) of a plane fit at yaw `yaw_rad`; NaN if the fit has
 /// fewer than min_seen_cells(params) points.
@@ -131,8 +133,8 @@ class PatchFitter {
   /// @param row0, col0   first centre cell of the rectangle
   /// @param rows, cols   size of the rectangle [cells] (≥ 0, inside the grid)
   /// @param min_count    fewest seen cells for a fit (clamped to ≥ 3)
-  void fit(const Eigen::Ref<const GridD>& elevation, const Eigen::Ref<const GridU8>& seen,
-           double cell_size_m, int row0, int col0, int rows, int cols, int min_count);
+  void fit(const Eigen::Ref<const GridD>& elevation, const Eigen::Ref<const GridU8>& seen, double cell_size_m,
+           int row0, int col0, int rows, int cols, int min_count);
 
   int patch_half_size() const { return half_; }
   int rows() const { return rows_; }  ///< rows of the last fitted rectangle
@@ -141,9 +143,9 @@ class PatchFitter {
   /// Per-centre results of the last fit, row-major over the rectangle (index r·cols + c).
   const std::vector<double>& normal_x() const { return nx_; }
   const std::vector<double>& normal_y() const { return ny_; }
-  const std::vector<double>& normal_z() const { return nz_; }  ///< ≥ 0
+  const std::vector<double>& normal_z() const { return nz_; }      ///< ≥ 0
   const std::vector<double>& residual_m2() const { return res_; }  ///< s3² [m²]
-  const std::vector<int>& count() const { return count_; }  ///< seen cells, −1 if no patch
+  const std::vector<int>& count() const { return count_; }         ///< seen cells, −1 if no patch
 
   /// Result for the centre (r, c) of the rectangle as a PlaneFit (NaN normal if unfitted).
   PlaneFit plane(int r, int c) const;
@@ -156,11 +158,11 @@ class PatchFitter {
   int cols_ = 0;
   int fallbacks_ = 0;
   // Horizontal pass products: per grid row, per centre column.
-  std::vector<double> mask_table_;                 // (Σ1, Σk, Σk²) of each seen-bit pattern of a patch row
-  std::vector<double> w_, hw_;                     // seen (0/1) and height channels of the strip
+  std::vector<double> mask_table_;  // (Σ1, Σk, Σk²) of each seen-bit pattern of a patch row
+  std::vector<double> w_, hw_;      // seen (0/1) and height channels of the strip
   std::vector<std::uint8_t> seen_;
   std::vector<double> a0_, a1_, b0_, w0_, w1_, w2_;
-  std::vector<double> scratch_;                    // per-row moments and batch-solve state
+  std::vector<double> scratch_;  // per-row moments and batch-solve state
   // Per-centre results.
   std::vector<double> nx_, ny_, nz_, res_;
   std::vector<int> count_;

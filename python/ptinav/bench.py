@@ -39,8 +39,7 @@ def record_drive(cycles: int, scenario: str = "fig7", seed: int = 1, progress=No
 
     scn = load_scenario(scenario)
     terrain = Terrain.from_scenario(scn)
-    robot = P3dxModel.from_scenario(terrain, scn, replace(scn.robot_params(), halt_on_event=False),
-                                    seed=seed)
+    robot = P3dxModel.from_scenario(terrain, scn, replace(scn.robot_params(), halt_on_event=False), seed=seed)
     lidar = Lms200Model(terrain, params=scn.lidar_params(), seed=seed + 1)
     dt = lidar.params.scan_period_s
     ticks_per_m = robot.params.ticks_per_m
@@ -63,10 +62,18 @@ def record_drive(cycles: int, scenario: str = "fig7", seed: int = 1, progress=No
                 el.append(np.diff(np.vstack([last, ticks]), axis=0) / ticks_per_m)
                 last = ticks[-1]
                 et.append(step.encoders.t)
-        out.append(RecordedCycle(np.array(times), np.array(ranges), np.array(refl), np.array(valid),
-                                 np.concatenate(gt), np.concatenate(gw),
-                                 np.concatenate(et) if et else np.zeros(0),
-                                 np.concatenate(el) if el else np.zeros((0, 2))))
+        out.append(
+            RecordedCycle(
+                np.array(times),
+                np.array(ranges),
+                np.array(refl),
+                np.array(valid),
+                np.concatenate(gt),
+                np.concatenate(gw),
+                np.concatenate(et) if et else np.zeros(0),
+                np.concatenate(el) if el else np.zeros((0, 2)),
+            )
+        )
         if progress is not None:
             progress()
     return out
@@ -81,8 +88,16 @@ def replay(recorded: list, params: NavigationParams, goal=(30.0, 0.0), keep_wind
     stride = max(1, len(recorded) // keep_windows) if keep_windows else 0
     for n, rc in enumerate(recorded):
         t0 = time.perf_counter()
-        _, diag = cycle.run(rc.times, rc.ranges, rc.reflectivity, rc.valid, gyro_t=rc.gyro_t,
-                            gyro_rates=rc.gyro_rates, encoder_t=rc.encoder_t, encoder_lr=rc.encoder_lr)
+        _, diag = cycle.run(
+            rc.times,
+            rc.ranges,
+            rc.reflectivity,
+            rc.valid,
+            gyro_t=rc.gyro_t,
+            gyro_rates=rc.gyro_rates,
+            encoder_t=rc.encoder_t,
+            encoder_lr=rc.encoder_lr,
+        )
         calls.append(time.perf_counter() - t0)
         timings.append(diag.timings)
         if stride and n % stride == stride - 1 and len(windows) < keep_windows:
@@ -129,16 +144,30 @@ def reference_comparison(windows: list, params: NavigationParams) -> dict:
         t_cpp.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         h_ref = reference.polar_histogram(
-            elevation, seen, cs, conventional=conventional, window_size=hp.window_size,
-            sectors=hp.sectors, unknown_ti=hp.unknown_ti, equalize_sectors=hp.equalize_sectors,
-            patch_half_size=tp.patch_half_size, f1=tp.f1, f2=tp.f2,
-            min_seen_fraction=tp.min_seen_fraction)
+            elevation,
+            seen,
+            cs,
+            conventional=conventional,
+            window_size=hp.window_size,
+            sectors=hp.sectors,
+            unknown_ti=hp.unknown_ti,
+            equalize_sectors=hp.equalize_sectors,
+            patch_half_size=tp.patch_half_size,
+            f1=tp.f1,
+            f2=tp.f2,
+            min_seen_fraction=tp.min_seen_fraction,
+        )
         t_ref.append(time.perf_counter() - t0)
         scale = max(1.0, float(np.max(np.abs(h_ref))))
         worst = max(worst, float(np.max(np.abs(h_ref - h_cpp))) / scale)
     ref, cpp = float(np.median(t_ref)), float(np.median(t_cpp))
-    return {"windows": len(windows), "reference_median_us": ref * 1e6, "core_median_us": cpp * 1e6,
-            "speedup": ref / cpp if cpp > 0 else math.inf, "max_relative_difference": worst}
+    return {
+        "windows": len(windows),
+        "reference_median_us": ref * 1e6,
+        "core_median_us": cpp * 1e6,
+        "speedup": ref / cpp if cpp > 0 else math.inf,
+        "max_relative_difference": worst,
+    }
 
 
 def window_sweep(recorded: list, sizes, base: NavigationParams) -> dict:
@@ -146,13 +175,16 @@ def window_sweep(recorded: list, sizes, base: NavigationParams) -> dict:
     for ws in sizes:
         params = replace(base, histogram=replace(base.histogram, window_size=int(ws)))
         timings, _, _ = replay(recorded, params)
-        out[int(ws)] = {"cycle": _stats_us([t["total"] for t in timings]),
-                        "ti_pti": _stats_us([t["histogram"] for t in timings])}
+        out[int(ws)] = {
+            "cycle": _stats_us([t["total"] for t in timings]),
+            "ti_pti": _stats_us([t["histogram"] for t in timings]),
+        }
     return out
 
 
-def map_growth(distance_m: float, checkpoints: int, base: NavigationParams, speed_mps: float = 0.4,
-               progress=None) -> list:
+def map_growth(
+    distance_m: float, checkpoints: int, base: NavigationParams, speed_mps: float = 0.4, progress=None
+) -> list:
     """Drive straight over flat ground for ``distance_m``: cycle time and map memory at
     ``checkpoints`` points along the way. Every scan is the flat-ground scan of a level
     robot (the same ranges at every pose), so the workload is the registration and the
@@ -185,15 +217,28 @@ def map_growth(distance_m: float, checkpoints: int, base: NavigationParams, spee
     for n in range(n_cycles):
         times = t + np.arange(1, k + 1) / rate
         step = speed_mps * period / 9
-        _, diag = cycle.run(times, ranges, refl, valid, gyro_t=t + odo_t, gyro_rates=np.zeros((9, 3)),
-                            encoder_t=t + odo_t, encoder_lr=np.full((9, 2), step))
+        _, diag = cycle.run(
+            times,
+            ranges,
+            refl,
+            valid,
+            gyro_t=t + odo_t,
+            gyro_rates=np.zeros((9, 3)),
+            encoder_t=t + odo_t,
+            encoder_lr=np.full((9, 2), step),
+        )
         recent.append(diag.timings["total"])
         recent = recent[-50:]
         t += period
         if n in marks:
-            out.append({"distance_m": n * speed_mps * period, "cycle_median_us": float(np.median(recent)) * 1e6,
-                        "map_bytes": cycle.map_memory_bytes,
-                        "seen_cells": int(len(cycle.map_cells()["i"]))})
+            out.append(
+                {
+                    "distance_m": n * speed_mps * period,
+                    "cycle_median_us": float(np.median(recent)) * 1e6,
+                    "map_bytes": cycle.map_memory_bytes,
+                    "seen_cells": int(len(cycle.map_cells()["i"])),
+                }
+            )
         if progress is not None:
             progress()
     return out
@@ -211,14 +256,29 @@ def simulator_speed(scenario: str = "fig7", seeds=(1, 2, 3)) -> list:
         cpu, wall = time.process_time(), time.perf_counter()
         r = run_simulation(scn, seed=seed, keep_records=False)
         cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
-        out.append({"scenario": scenario, "seed": int(seed), "sim_s": r.time_s, "cpu_s": cpu,
-                    "wall_s": wall, "sim_per_cpu": r.time_s / cpu, "sim_per_wall": r.time_s / wall,
-                    "reached_goal": r.reached_goal})
+        out.append(
+            {
+                "scenario": scenario,
+                "seed": int(seed),
+                "sim_s": r.time_s,
+                "cpu_s": cpu,
+                "wall_s": wall,
+                "sim_per_cpu": r.time_s / cpu,
+                "sim_per_wall": r.time_s / wall,
+                "reached_goal": r.reached_goal,
+            }
+        )
     return out
 
 
-def run_benchmark(cycles: int = 300, reference_windows: int = 20, windows=(31, 55, 101, 151, 201),
-                  distance_m: float = 1000.0, progress: bool = True, sim_seeds=(1, 2, 3)) -> dict:
+def run_benchmark(
+    cycles: int = 300,
+    reference_windows: int = 20,
+    windows=(31, 55, 101, 151, 201),
+    distance_m: float = 1000.0,
+    progress: bool = True,
+    sim_seeds=(1, 2, 3),
+) -> dict:
     """Every section of the benchmark; returns the machine-readable record."""
     from tqdm import tqdm
 
@@ -249,20 +309,34 @@ def format_table(record: dict) -> str:
     whole = record["stages"]["whole cycle (in C++)"]["median_us"]
     lines.append(f"paper budget 93.3 ms / whole cycle: {record['paper_cycle_budget_us'] / whole:,.0f}x")
     r = record["reference"]
-    lines += ["", f"TI + PTI (Eq. 20) vs NumPy reference ({r['windows']} windows): reference "
-              f"{r['reference_median_us'] / 1e3:.1f} ms, core {r['core_median_us']:.1f} µs, "
-              f"speed-up {r['speedup']:,.0f}x, max relative difference {r['max_relative_difference']:.1e}",
-              "", f"{'window ws':>10s} {'cycle median µs':>16s} {'TI+PTI median µs':>18s}"]
+    lines += [
+        "",
+        f"TI + PTI (Eq. 20) vs NumPy reference ({r['windows']} windows): reference "
+        f"{r['reference_median_us'] / 1e3:.1f} ms, core {r['core_median_us']:.1f} µs, "
+        f"speed-up {r['speedup']:,.0f}x, max relative difference {r['max_relative_difference']:.1e}",
+        "",
+        f"{'window ws':>10s} {'cycle median µs':>16s} {'TI+PTI median µs':>18s}",
+    ]
     for ws, s in record["window_sweep"].items():
         lines.append(f"{ws:>10} {s['cycle']['median_us']:16.1f} {s['ti_pti']['median_us']:18.1f}")
-    lines += ["", f"{'distance m':>10s} {'cycle median µs':>16s} {'map KiB':>10s} {'seen cells':>11s} {'bytes/cell':>10s}"]
+    lines += [
+        "",
+        f"{'distance m':>10s} {'cycle median µs':>16s} {'map KiB':>10s} {'seen cells':>11s} {'bytes/cell':>10s}",
+    ]
     for g in record["map_growth"]:
         per = g["map_bytes"] / g["seen_cells"] if g["seen_cells"] else float("nan")
-        lines.append(f"{g['distance_m']:10.0f} {g['cycle_median_us']:16.1f} {g['map_bytes'] / 1024:10.0f} "
-                     f"{g['seen_cells']:11d} {per:10.1f}")
+        lines.append(
+            f"{g['distance_m']:10.0f} {g['cycle_median_us']:16.1f} {g['map_bytes'] / 1024:10.0f} "
+            f"{g['seen_cells']:11d} {per:10.1f}"
+        )
     if record.get("simulator"):
-        lines += ["", f"{'simulator':>10s} {'seed':>5s} {'sim s':>7s} {'sim s / CPU s':>14s} {'sim s / wall s':>15s}"]
+        lines += [
+            "",
+            f"{'simulator':>10s} {'seed':>5s} {'sim s':>7s} {'sim s / CPU s':>14s} {'sim s / wall s':>15s}",
+        ]
         for r in record["simulator"]:
-            lines.append(f"{r['scenario']:>10s} {r['seed']:5d} {r['sim_s']:7.1f} {r['sim_per_cpu']:14.1f} "
-                         f"{r['sim_per_wall']:15.1f}")
+            lines.append(
+                f"{r['scenario']:>10s} {r['seed']:5d} {r['sim_s']:7.1f} {r['sim_per_cpu']:14.1f} "
+                f"{r['sim_per_wall']:15.1f}"
+            )
     return "\n".join(lines)

@@ -43,24 +43,38 @@ def _version_callback(value: bool) -> None:
 @app.callback()
 def _root(
     version: Optional[bool] = typer.Option(
-        None, "--version", callback=_version_callback, is_eager=True,
-        help="Print the version, load the compiled core, and exit."),
+        None,
+        "--version",
+        callback=_version_callback,
+        is_eager=True,
+        help="Print the version, load the compiled core, and exit.",
+    ),
 ) -> None:
     """ptinav command line."""
 
 
 # Live-view options shared by `sim` and `run` (docs/visualisation.md).
 _LIVE_OPTION = typer.Option(
-    False, "--live", rich_help_panel="Live view (docs/visualisation.md)",
-    help="Stream pose, points, map, PTI histogram and commands to a Foxglove viewer (read-only).")
+    False,
+    "--live",
+    rich_help_panel="Live view (docs/visualisation.md)",
+    help="Stream pose, points, map, PTI histogram and commands to a Foxglove viewer (read-only).",
+)
 _LIVE_ADDRESS_OPTION = typer.Option(
-    None, "--live-address", metavar="HOST:PORT", rich_help_panel="Live view (docs/visualisation.md)",
-    help="Where the live view listens (implies --live; default 127.0.0.1:8765).")
+    None,
+    "--live-address",
+    metavar="HOST:PORT",
+    rich_help_panel="Live view (docs/visualisation.md)",
+    help="Where the live view listens (implies --live; default 127.0.0.1:8765).",
+)
 
 
 _NAV_CONFIG_OPTION = typer.Option(
-    None, "--config", metavar="ROBOT.toml",
-    help="Navigator parameters from a robot configuration (docs/configuration.md); default: the defaults.")
+    None,
+    "--config",
+    metavar="ROBOT.toml",
+    help="Navigator parameters from a robot configuration (docs/configuration.md); default: the defaults.",
+)
 
 
 def _navigation_params(config: Optional[Path]):
@@ -77,25 +91,44 @@ def _navigation_params(config: Optional[Path]):
 
 @app.command(rich_help_panel="Simulation")
 def sim(
-    scenario: str = typer.Argument("fig7", help="A bundled scenario name or the path of a scenario TOML file."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Directory for metrics, trajectory, maps and plots (default: runs/NAME)."),
-    ti: str = typer.Option("polar", "--ti", help="Traversability index: polar (the paper's PTI) or conventional."),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the sensor and robot noise (default: the scenario's)."),
+    scenario: str = typer.Argument(
+        "fig7", help="A bundled scenario name or the path of a scenario TOML file."
+    ),
+    out: Optional[Path] = typer.Option(
+        None, "--out", help="Directory for metrics, trajectory, maps and plots (default: runs/NAME)."
+    ),
+    ti: str = typer.Option(
+        "polar", "--ti", help="Traversability index: polar (the paper's PTI) or conventional."
+    ),
+    seed: Optional[int] = typer.Option(
+        None, "--seed", help="Seed of the sensor and robot noise (default: the scenario's)."
+    ),
     no_animation: bool = typer.Option(False, "--no-animation", help="Skip the animation (faster)."),
     no_plots: bool = typer.Option(False, "--no-plots", help="Write only metrics and trajectory."),
     live: bool = _LIVE_OPTION,
     live_address: Optional[str] = _LIVE_ADDRESS_OPTION,
     record: Optional[Path] = typer.Option(
-        None, "--record", metavar="FILE.mcap", rich_help_panel="Live view (docs/visualisation.md)",
-        help="Record the live view's messages to an MCAP file (opens in the Foxglove app)."),
+        None,
+        "--record",
+        metavar="FILE.mcap",
+        rich_help_panel="Live view (docs/visualisation.md)",
+        help="Record the live view's messages to an MCAP file (opens in the Foxglove app).",
+    ),
     realtime: bool = typer.Option(
-        False, "--realtime", rich_help_panel="Live view (docs/visualisation.md)",
-        help="Pace the simulation to the wall clock (to watch it live); it never runs ahead."),
+        False,
+        "--realtime",
+        rich_help_panel="Live view (docs/visualisation.md)",
+        help="Pace the simulation to the wall clock (to watch it live); it never runs ahead.",
+    ),
     config: Optional[Path] = _NAV_CONFIG_OPTION,
     bag: Optional[Path] = typer.Option(
-        None, "--bag", metavar="DIR", rich_help_panel="ROS 2 (docs/ros.md)",
+        None,
+        "--bag",
+        metavar="DIR",
+        rich_help_panel="ROS 2 (docs/ros.md)",
         help="Record the sensor streams and the commands as a rosbag2 (MCAP) in DIR (must not exist); "
-             "ptinav replay DIR gives the same commands."),
+        "ptinav replay DIR gives the same commands.",
+    ),
 ) -> None:
     """Run a scenario in the urban-terrain simulator (paper Figs. 7 and 8)."""
     from tqdm import tqdm
@@ -139,10 +172,16 @@ def sim(
                 time.sleep(ahead)
 
     try:
-        with tqdm(total=scn.limits.time_s, unit="s sim", desc=scn.name, leave=False,
-                  bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} s simulated [{elapsed}]") as bar:
-            result = run_simulation(scn, ti_mode=ti, seed=seed, params=params, on_cycle=on_cycle,
-                                    on_scans=on_scans, tap=tap)
+        with tqdm(
+            total=scn.limits.time_s,
+            unit="s sim",
+            desc=scn.name,
+            leave=False,
+            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.0f}/{total:.0f} s simulated [{elapsed}]",
+        ) as bar:
+            result = run_simulation(
+                scn, ti_mode=ti, seed=seed, params=params, on_cycle=on_cycle, on_scans=on_scans, tap=tap
+            )
     finally:
         if tap is not None:
             tap.close()
@@ -200,7 +239,9 @@ def _write_plots(result, out_dir: Path, animation: bool) -> None:
         from ptinav.viz import write_run_figures
     except ImportError:
         return
-    write_run_figures(result, out_dir, animation=animation, log=lambda line: typer.echo(f"ptinav sim: {line}"))
+    write_run_figures(
+        result, out_dir, animation=animation, log=lambda line: typer.echo(f"ptinav sim: {line}")
+    )
 
 
 def _start_live_view(serve: bool, address: Optional[str], record: Optional[Path], recorder):
@@ -225,8 +266,11 @@ def _open_live_view(serve: bool, address: Optional[str], record: Optional[Path],
     except (ValueError, OSError, RuntimeError) as exc:
         raise UserError(f"live view: {exc}") from None
     if view.port is not None:
-        typer.echo(f"{who}: live view on ws://{host}:{view.port} (Foxglove: Open connection → "
-                   f"Foxglove WebSocket); read-only", err=who == "ptinav run")
+        typer.echo(
+            f"{who}: live view on ws://{host}:{view.port} (Foxglove: Open connection → "
+            f"Foxglove WebSocket); read-only",
+            err=who == "ptinav run",
+        )
     if record is not None:
         typer.echo(f"{who}: recording the live view to {record}", err=who == "ptinav run")
     return view
@@ -235,24 +279,39 @@ def _open_live_view(serve: bool, address: Optional[str], record: Optional[Path],
 @app.command(rich_help_panel="Robot")
 def run(
     config: Optional[Path] = typer.Option(
-        None, "--config", "-c", help="Robot configuration (TOML); keys left out keep their defaults."),
+        None, "--config", "-c", help="Robot configuration (TOML); keys left out keep their defaults."
+    ),
     goal: Optional[Tuple[float, float]] = typer.Option(
-        None, "--goal", metavar="X Y",
+        None,
+        "--goal",
+        metavar="X Y",
         help="Goal in the navigation frame: level, at the robot's position and heading at the start "
-             "(x ahead, y left), in metres."),
+        "(x ahead, y left), in metres.",
+    ),
     out: Optional[Path] = typer.Option(
-        None, "--out", help="Write run_metrics.json and trajectory.csv into this directory."),
+        None, "--out", help="Write run_metrics.json and trajectory.csv into this directory."
+    ),
     bag: Optional[Path] = typer.Option(
-        None, "--bag", metavar="DIR",
+        None,
+        "--bag",
+        metavar="DIR",
         help="Record the sensor streams and the navigator's commands as a rosbag2 MCAP directory "
-             "(ptinav replay DIR re-runs them; needs the ros extra)."),
+        "(ptinav replay DIR re-runs them; needs the ros extra).",
+    ),
     print_config: bool = typer.Option(
-        False, "--print-config", help="Print the configuration (the defaults, or --config over them) as TOML and exit."),
+        False,
+        "--print-config",
+        help="Print the configuration (the defaults, or --config over them) as TOML and exit.",
+    ),
     live: bool = _LIVE_OPTION,
     live_address: Optional[str] = _LIVE_ADDRESS_OPTION,
     record: Optional[Path] = typer.Option(
-        None, "--record", metavar="FILE.mcap", rich_help_panel="Live view (docs/visualisation.md)",
-        help="Record the live view's messages to an MCAP file."),
+        None,
+        "--record",
+        metavar="FILE.mcap",
+        rich_help_panel="Live view (docs/visualisation.md)",
+        help="Record the live view's messages to an MCAP file.",
+    ),
 ) -> None:
     """Drive a real (or emulated) P3-DX with an LMS 200 and a gyro to a goal (docs/robot.md).
 
@@ -292,8 +351,11 @@ def run(
     finally:
         if recorder is not None:
             recorder.close()
-            typer.echo(f"ptinav run: wrote {bag}/ ({', '.join(f'{n} {k}' for k, n in recorder.counts.items())} "
-                       f"messages)", err=True)
+            typer.echo(
+                f"ptinav run: wrote {bag}/ ({', '.join(f'{n} {k}' for k, n in recorder.counts.items())} "
+                f"messages)",
+                err=True,
+            )
         if view is not None:
             view.close()
             typer.echo(f"ptinav run: {view.summary()}", err=True)
@@ -308,10 +370,17 @@ def run(
 @app.command("ros", rich_help_panel="ROS 2 (docs/ros.md)")
 def ros_node(
     params_file: Optional[Path] = typer.Option(
-        None, "--params-file", metavar="PARAMS.yaml",
-        help="A ros__parameters YAML file: the robot configuration's tables (same names and checks) and a ros table."),
-    name: str = typer.Option("ptinav", "--name", help="The node's name (and its entry in the parameter file)."),
-    print_params: bool = typer.Option(False, "--print-params", help="Print the parameters (defaults, or the file over them) and exit."),
+        None,
+        "--params-file",
+        metavar="PARAMS.yaml",
+        help="A ros__parameters YAML file: the robot configuration's tables (same names and checks) and a ros table.",
+    ),
+    name: str = typer.Option(
+        "ptinav", "--name", help="The node's name (and its entry in the parameter file)."
+    ),
+    print_params: bool = typer.Option(
+        False, "--print-params", help="Print the parameters (defaults, or the file over them) and exit."
+    ),
 ) -> None:
     """Run the navigator as a ROS 2 node: LaserScan, Imu, Odometry and /goal_pose in;
     cmd_vel, a traversability OccupancyGrid, the elevation map, the PTI histogram and
@@ -348,8 +417,12 @@ def ros_node(
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
-        node = PtinavNode(np_, name=name, status=StatusLine(np_.config.loop_params().status_rate_hz),
-                          log=lambda line: typer.echo(f"ptinav ros: {line}", err=True))
+        node = PtinavNode(
+            np_,
+            name=name,
+            status=StatusLine(np_.config.loop_params().status_rate_hz),
+            log=lambda line: typer.echo(f"ptinav ros: {line}", err=True),
+        )
         typer.echo(f"ptinav ros: node {name} up; waiting for a goal on {np_.ros.goal_topic}", err=True)
         node.run()
     finally:
@@ -362,17 +435,29 @@ def ros_node(
 @app.command(rich_help_panel="ROS 2 (docs/ros.md)")
 def replay(
     bag: Path = typer.Argument(..., help="A rosbag2 directory (MCAP or sqlite3)."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Directory for trajectory, map, PTI histograms and cloud (default: runs/replay-NAME)."),
+    out: Optional[Path] = typer.Option(
+        None,
+        "--out",
+        help="Directory for trajectory, map, PTI histograms and cloud (default: runs/replay-NAME).",
+    ),
     config: Optional[Path] = typer.Option(
-        None, "--config", metavar="ROBOT.toml",
-        help="Navigator parameters (docs/configuration.md); default: the bag's own (ptinav sim --bag), else the defaults."),
+        None,
+        "--config",
+        metavar="ROBOT.toml",
+        help="Navigator parameters (docs/configuration.md); default: the bag's own (ptinav sim --bag), else the defaults.",
+    ),
     goal: Optional[Tuple[float, float]] = typer.Option(
-        None, "--goal", metavar="X Y", help="Goal in the navigation frame [m]; default: the bag's."),
+        None, "--goal", metavar="X Y", help="Goal in the navigation frame [m]; default: the bag's."
+    ),
     scan_topic: str = typer.Option("/scan", "--scan-topic", help="sensor_msgs/LaserScan topic."),
     imu_topic: str = typer.Option("/imu", "--imu-topic", help="sensor_msgs/Imu topic."),
     odom_topic: str = typer.Option("/odom", "--odom-topic", help="nav_msgs/Odometry topic."),
-    cmd_topic: str = typer.Option("/cmd_vel", "--cmd-topic", help="The recorded commands (compared with the replay's)."),
-    goal_topic: str = typer.Option("/goal_pose", "--goal-topic", help="geometry_msgs/PoseStamped goal topic."),
+    cmd_topic: str = typer.Option(
+        "/cmd_vel", "--cmd-topic", help="The recorded commands (compared with the replay's)."
+    ),
+    goal_topic: str = typer.Option(
+        "/goal_pose", "--goal-topic", help="geometry_msgs/PoseStamped goal topic."
+    ),
 ) -> None:
     """Re-run the navigator offline on a recorded run (docs/ros.md). A bag of
     ptinav sim --bag is replayed with its own parameters, start and goal, and the
@@ -393,9 +478,19 @@ def replay(
     except ImportError:
         pass
     try:
-        res = run_replay(bag, params=params, goal_xy=goal, on_scans=recorder,
-                         topics={"scan": scan_topic, "imu": imu_topic, "odom": odom_topic, "cmd_vel": cmd_topic,
-                                 "goal": goal_topic})
+        res = run_replay(
+            bag,
+            params=params,
+            goal_xy=goal,
+            on_scans=recorder,
+            topics={
+                "scan": scan_topic,
+                "imu": imu_topic,
+                "odom": odom_topic,
+                "cmd_vel": cmd_topic,
+                "goal": goal_topic,
+            },
+        )
     except BagError as exc:
         raise UserError(str(exc)) from None
     except ValueError as exc:  # a goal or a message the navigator refuses
@@ -403,12 +498,16 @@ def replay(
     out_dir = out if out is not None else Path("runs") / f"replay-{Path(bag).name}"
     write_outputs(res, out_dir, recorder)
     typer.echo(f"wrote {out_dir}/")
-    typer.echo(f"replay: {res.reason} after {len(res.commands)} cycles "
-               f"({res.counts['scan']} scans, {res.counts['imu']} imu, {res.counts['odom']} odometry)")
+    typer.echo(
+        f"replay: {res.reason} after {len(res.commands)} cycles "
+        f"({res.counts['scan']} scans, {res.counts['imu']} imu, {res.counts['odom']} odometry)"
+    )
     if res.recorded:
         same = res.reproduces_recording
-        typer.echo(f"replay: the {len(res.recorded)} recorded commands are "
-                   + ("reproduced bit for bit" if same else "NOT reproduced"))
+        typer.echo(
+            f"replay: the {len(res.recorded)} recorded commands are "
+            + ("reproduced bit for bit" if same else "NOT reproduced")
+        )
         if not same:
             raise typer.Exit(1)
 
@@ -417,44 +516,89 @@ def replay(
 def emulate(
     scenario: str = typer.Argument(..., help="Bundled scenario name (e.g. fig7) or a scenario TOML file."),
     config_out: Optional[Path] = typer.Option(
-        None, "--config-out", help="Write a robot configuration that points at the emulated devices."),
+        None, "--config-out", help="Write a robot configuration that points at the emulated devices."
+    ),
     duration: Optional[float] = typer.Option(
-        None, "--duration", min=0.0, help="Stop after this many seconds (default: run until Ctrl-C)."),
+        None, "--duration", min=0.0, help="Stop after this many seconds (default: run until Ctrl-C)."
+    ),
     port_dir: Path = typer.Option(
-        Path("/tmp/ptinav-emulate"), "--port-dir", help="Directory of the stable device links lms, gyro, robot."),
+        Path("/tmp/ptinav-emulate"),
+        "--port-dir",
+        help="Directory of the stable device links lms, gyro, robot.",
+    ),
     tcp_port: int = typer.Option(
-        8101, "--tcp-port", min=-1, max=65535, help="Also serve the P3-DX on TCP 127.0.0.1:PORT (0: any free port, -1: none)."),
+        8101,
+        "--tcp-port",
+        min=-1,
+        max=65535,
+        help="Also serve the P3-DX on TCP 127.0.0.1:PORT (0: any free port, -1: none).",
+    ),
     robot_via_tcp: bool = typer.Option(
-        False, "--robot-via-tcp", help="Point the written configuration at the TCP server instead of the pseudo-terminal."),
-    seed: Optional[int] = typer.Option(None, "--seed", help="Seed of the sensor noise (default: the scenario's)."),
+        False,
+        "--robot-via-tcp",
+        help="Point the written configuration at the TCP server instead of the pseudo-terminal.",
+    ),
+    seed: Optional[int] = typer.Option(
+        None, "--seed", help="Seed of the sensor noise (default: the scenario's)."
+    ),
     log_out: Optional[Path] = typer.Option(
-        None, "--log-out", help="At exit, write the robot's command and state log and the fault events here."),
+        None, "--log-out", help="At exit, write the robot's command and state log and the fault events here."
+    ),
     bit_flip_rate: float = typer.Option(
-        0.0, "--bit-flip-rate", min=0.0, max=1.0, rich_help_panel="Faults (from the robot's first motion)",
-        help="Probability per sent byte of one flipped bit."),
+        0.0,
+        "--bit-flip-rate",
+        min=0.0,
+        max=1.0,
+        rich_help_panel="Faults (from the robot's first motion)",
+        help="Probability per sent byte of one flipped bit.",
+    ),
     drop_rate: float = typer.Option(
-        0.0, "--drop-rate", min=0.0, max=1.0, rich_help_panel="Faults (from the robot's first motion)",
-        help="Probability per sent byte that it is lost."),
+        0.0,
+        "--drop-rate",
+        min=0.0,
+        max=1.0,
+        rich_help_panel="Faults (from the robot's first motion)",
+        help="Probability per sent byte that it is lost.",
+    ),
     fault_devices: str = typer.Option(
-        "lms,gyro,robot", "--fault-devices", rich_help_panel="Faults (from the robot's first motion)",
-        help="Devices whose output gets the bit flips and drops (comma-separated)."),
+        "lms,gyro,robot",
+        "--fault-devices",
+        rich_help_panel="Faults (from the robot's first motion)",
+        help="Devices whose output gets the bit flips and drops (comma-separated).",
+    ),
     laser_stall: Optional[Tuple[float, float]] = typer.Option(
-        None, "--laser-stall", metavar="START LENGTH", rich_help_panel="Faults (from the robot's first motion)",
-        help="The LMS goes silent LENGTH s from START s after the robot first moves."),
+        None,
+        "--laser-stall",
+        metavar="START LENGTH",
+        rich_help_panel="Faults (from the robot's first motion)",
+        help="The LMS goes silent LENGTH s from START s after the robot first moves.",
+    ),
     laser_reopen: Optional[float] = typer.Option(
-        None, "--laser-reopen", metavar="AT", rich_help_panel="Faults (from the robot's first motion)",
-        help="The LMS port closes AT s after the robot first moves, and reopens at the same path."),
+        None,
+        "--laser-reopen",
+        metavar="AT",
+        rich_help_panel="Faults (from the robot's first motion)",
+        help="The LMS port closes AT s after the robot first moves, and reopens at the same path.",
+    ),
     laser_reopen_downtime: float = typer.Option(
-        0.3, "--laser-reopen-downtime", rich_help_panel="Faults (from the robot's first motion)",
-        help="How long the LMS port stays closed, in seconds."),
+        0.3,
+        "--laser-reopen-downtime",
+        rich_help_panel="Faults (from the robot's first motion)",
+        help="How long the LMS port stays closed, in seconds.",
+    ),
     lms_variant: Optional[str] = typer.Option(
-        None, "--lms-variant", metavar="MODEL",
+        None,
+        "--lms-variant",
+        metavar="MODEL",
         help="The LMS 2xx the laser presents itself as: 200-30106, 211-30106, 221-30106, "
-             "291-S05 (ranges only) or 211-S14, 221-S14, 291-S14 (ranges and reflectivity; "
-             "the default)."),
+        "291-S05 (ranges only) or 211-S14, 221-S14, 291-S14 (ranges and reflectivity; "
+        "the default).",
+    ),
     lms_real_time_indices: bool = typer.Option(
-        False, "--lms-real-time-indices",
-        help="The LMS powers up with real-time indices in every scan telegram."),
+        False,
+        "--lms-real-time-indices",
+        help="The LMS powers up with real-time indices in every scan telegram.",
+    ),
 ) -> None:
     """Serve emulated LMS 2xx, gyro and P3-DX devices fed by the simulator (docs/robot.md).
 
@@ -473,14 +617,24 @@ def emulate(
     except ScenarioError as exc:
         raise UserError(f"scenario: {exc}") from None
     try:
-        plan = FaultPlan(bit_flip_rate=bit_flip_rate, drop_rate=drop_rate,
-                         devices=tuple(d.strip() for d in fault_devices.split(",") if d.strip()),
-                         laser_stall=laser_stall, laser_reopen_at_s=laser_reopen,
-                         laser_reopen_downtime_s=laser_reopen_downtime,
-                         seed=0 if seed is None else seed)
-        world = EmulatedRobot(scn, port_dir, tcp_port=None if tcp_port < 0 else tcp_port,
-                              faults=plan, seed=seed, lms_real_time_indices=lms_real_time_indices,
-                              **({} if lms_variant is None else {"lms_variant": lms_variant}))
+        plan = FaultPlan(
+            bit_flip_rate=bit_flip_rate,
+            drop_rate=drop_rate,
+            devices=tuple(d.strip() for d in fault_devices.split(",") if d.strip()),
+            laser_stall=laser_stall,
+            laser_reopen_at_s=laser_reopen,
+            laser_reopen_downtime_s=laser_reopen_downtime,
+            seed=0 if seed is None else seed,
+        )
+        world = EmulatedRobot(
+            scn,
+            port_dir,
+            tcp_port=None if tcp_port < 0 else tcp_port,
+            faults=plan,
+            seed=seed,
+            lms_real_time_indices=lms_real_time_indices,
+            **({} if lms_variant is None else {"lms_variant": lms_variant}),
+        )
     except ValueError as exc:
         raise UserError(str(exc).replace("FaultPlan.", "faults: ")) from None
     except OSError as exc:
@@ -496,15 +650,23 @@ def emulate(
             echo(f"scenario {scn.name}: {scn.description or ''}".rstrip(": "))
             echo(f"lms   {ports['lms']}  ({world.lms.type_string}, boots at 9600 baud)")
             echo(f"gyro  {ports['gyro']}  (VG700M, 38400 baud)")
-            echo(f"robot {ports['robot']}  (P3-DX, 115200 baud)"
-                 + (f" and {ports['robot_tcp']}" if "robot_tcp" in ports else ""))
+            echo(
+                f"robot {ports['robot']}  (P3-DX, 115200 baud)"
+                + (f" and {ports['robot_tcp']}" if "robot_tcp" in ports else "")
+            )
             echo(f"goal in the navigation frame: {gx:.4f} {gy:.4f} [m]")
             if config_out is not None:
                 cfg = world.robot_config(via_tcp=robot_via_tcp)
-                cfg.save(config_out, header=(
-                    f"ptinav robot configuration for the emulated devices of scenario {scn.name!r}\n"
-                    f"goal in the navigation frame: ptinav run --config {config_out} --goal {gx:.4f} {gy:.4f}"))
-                echo(f"wrote {config_out}; drive with: ptinav run --config {config_out} --goal {gx:.4f} {gy:.4f}")
+                cfg.save(
+                    config_out,
+                    header=(
+                        f"ptinav robot configuration for the emulated devices of scenario {scn.name!r}\n"
+                        f"goal in the navigation frame: ptinav run --config {config_out} --goal {gx:.4f} {gy:.4f}"
+                    ),
+                )
+                echo(
+                    f"wrote {config_out}; drive with: ptinav run --config {config_out} --goal {gx:.4f} {gy:.4f}"
+                )
             if plan.any:
                 echo("faults start when the robot first moves")
             t_end = math.inf if duration is None else time.monotonic() + duration
@@ -524,18 +686,24 @@ def emulate(
         if log_out is not None:
             world.log.write(log_out)
     snap = world.snapshot()
-    typer.echo(f"ptinav emulate: stopped; robot at ({snap['x']:.2f}, {snap['y']:.2f}) in the navigation "
-               f"frame, {snap['distance_to_goal_m']:.2f} m from the goal")
+    typer.echo(
+        f"ptinav emulate: stopped; robot at ({snap['x']:.2f}, {snap['y']:.2f}) in the navigation "
+        f"frame, {snap['distance_to_goal_m']:.2f} m from the goal"
+    )
 
 
 @app.command(rich_help_panel="Visualisation")
 def view(
     run_dir: Path = typer.Argument(..., help="A run directory written by 'ptinav sim' (runs/NAME)."),
     png: Optional[Path] = typer.Option(
-        None, "--png", metavar="FILE", help="Render headless into this PNG instead of opening a window."),
+        None, "--png", metavar="FILE", help="Render headless into this PNG instead of opening a window."
+    ),
     color: str = typer.Option("elevation", "--color", help="Point colour: elevation or reflectivity."),
     layer: str = typer.Option(
-        "points", "--layer", help="What to show: points (the laser cloud), elevation or traversability (the map)."),
+        "points",
+        "--layer",
+        help="What to show: points (the laser cloud), elevation or traversability (the map).",
+    ),
     width: int = typer.Option(1280, "--width", min=16, max=8192, help="PNG width [pixels]."),
     height: int = typer.Option(800, "--height", min=16, max=8192, help="PNG height [pixels]."),
 ) -> None:
@@ -572,7 +740,9 @@ def bench(
     cycles: int = typer.Option(300, min=200, help="Navigation cycles of the recorded drive (>= 200)."),
     reference_windows: int = typer.Option(20, min=1, help="Windows on which the NumPy reference runs."),
     distance: float = typer.Option(1000.0, min=10.0, help="Length of the map-growth drive, in metres."),
-    json_out: bool = typer.Option(False, "--json", help="Print the machine-readable record instead of tables."),
+    json_out: bool = typer.Option(
+        False, "--json", help="Print the machine-readable record instead of tables."
+    ),
 ) -> None:
     """Benchmark the navigation core against the NumPy reference (stage medians and p99,
     window sweep ws 31…201, cycle time and memory over a long drive)."""
@@ -580,8 +750,9 @@ def bench(
 
     from ptinav.bench import format_table, run_benchmark
 
-    record = run_benchmark(cycles=cycles, reference_windows=reference_windows, distance_m=distance,
-                           progress=not json_out)
+    record = run_benchmark(
+        cycles=cycles, reference_windows=reference_windows, distance_m=distance, progress=not json_out
+    )
     typer.echo(json.dumps(record, indent=2) if json_out else format_table(record))
 
 
@@ -590,24 +761,47 @@ def benchmark(
     n: int = typer.Option(1000, "--n", help="Number of worlds (>= 1); every world runs once per TI mode."),
     root_seed: int = typer.Option(0, "--root-seed", help="Root of every world seed (docs/benchmark.md)."),
     families: Optional[str] = typer.Option(
-        None, "--families", metavar="A,B,...", help="Families to draw the worlds from, round robin (default: all)."),
+        None,
+        "--families",
+        metavar="A,B,...",
+        help="Families to draw the worlds from, round robin (default: all).",
+    ),
     ti: str = typer.Option("polar", "--ti", help="Traversability index: polar, conventional or both."),
     jobs: Optional[int] = typer.Option(
-        None, "--jobs", help="Local worker processes (default: the CPUs available; 1: in this process)."),
+        None, "--jobs", help="Local worker processes (default: the CPUs available; 1: in this process)."
+    ),
     dask: Optional[str] = typer.Option(
-        None, "--dask", metavar="tcp://HOST:PORT", help="Run the worlds on the Dask cluster of this scheduler instead."),
-    dask_timeout: float = typer.Option(10.0, "--dask-timeout", help="Seconds to wait for the Dask scheduler to answer."),
-    out: Path = typer.Option(Path("runs/benchmark"), "--out", help="Output directory (its results are replaced)."),
+        None,
+        "--dask",
+        metavar="tcp://HOST:PORT",
+        help="Run the worlds on the Dask cluster of this scheduler instead.",
+    ),
+    dask_timeout: float = typer.Option(
+        10.0, "--dask-timeout", help="Seconds to wait for the Dask scheduler to answer."
+    ),
+    out: Path = typer.Option(
+        Path("runs/benchmark"), "--out", help="Output directory (its results are replaced)."
+    ),
     save_worlds: str = typer.Option(
-        "failures", "--save-worlds", help="Scenario TOMLs to write into OUT/worlds: failures, all or none."),
+        "failures", "--save-worlds", help="Scenario TOMLs to write into OUT/worlds: failures, all or none."
+    ),
     time_scale: float = typer.Option(
-        1.0, "--time-scale", help="Multiply every world's time limit (quick trials; 1 for the benchmark proper)."),
+        1.0,
+        "--time-scale",
+        help="Multiply every world's time limit (quick trials; 1 for the benchmark proper).",
+    ),
     source: str = typer.Option(
-        "ptinav.sim.families", "--source", metavar="MODULE",
-        help="Module of the world families (FAMILIES and make_world(family, seed))."),
+        "ptinav.sim.families",
+        "--source",
+        metavar="MODULE",
+        help="Module of the world families (FAMILIES and make_world(family, seed)).",
+    ),
     world: Optional[Tuple[str, int]] = typer.Option(
-        None, "--world", metavar="FAMILY SEED", help="Write this world as a scenario TOML and run nothing."),
-    write: Optional[Path] = typer.Option(None, "--write", metavar="FILE", help="Where --world writes (default: standard output)."),
+        None, "--world", metavar="FAMILY SEED", help="Write this world as a scenario TOML and run nothing."
+    ),
+    write: Optional[Path] = typer.Option(
+        None, "--write", metavar="FILE", help="Where --world writes (default: standard output)."
+    ),
     config: Optional[Path] = _NAV_CONFIG_OPTION,
 ) -> None:
     """Run the navigator over many generated worlds and judge it (docs/benchmark.md).
@@ -641,14 +835,22 @@ def benchmark(
             raise UserError("--dask-timeout: must be a number of seconds > 0")
         fams = None if families is None else families.split(",")
         params = _navigation_params(config)
-        tasks = runner.plan_benchmark(n, root_seed=root_seed, families=fams, ti_modes=modes[ti], jobs=jobs,
-                                      dask=dask, source=source, time_scale=time_scale, params=params)
+        tasks = runner.plan_benchmark(
+            n,
+            root_seed=root_seed,
+            families=fams,
+            ti_modes=modes[ti],
+            jobs=jobs,
+            dask=dask,
+            source=source,
+            time_scale=time_scale,
+            params=params,
+        )
         if dask is not None:  # fail early, before any world is built
             runner.connect_dask(dask, dask_timeout).close()
         from tqdm import tqdm
 
-        bar = tqdm(total=len(tasks), unit="run", desc="benchmark", disable=None,
-                   leave=False)
+        bar = tqdm(total=len(tasks), unit="run", desc="benchmark", disable=None, leave=False)
         bad = {"unsafe": 0, "errors": 0}
 
         def on_result(res) -> None:
@@ -659,27 +861,58 @@ def benchmark(
             bar.update(1)
 
         try:
-            run = runner.execute(tasks, jobs=jobs, dask=dask, on_result=on_result, dask_timeout_s=dask_timeout)
+            run = runner.execute(
+                tasks, jobs=jobs, dask=dask, on_result=on_result, dask_timeout_s=dask_timeout
+            )
         finally:
             bar.close()
     except runner.BenchmarkError as exc:
         raise UserError(str(exc)) from None
 
     fam_list = sorted({t.family for t in run.tasks}, key=[t.family for t in run.tasks].index)
-    cmd = ["ptinav", "benchmark", "--n", str(n), "--root-seed", str(root_seed), "--families", ",".join(fam_list),
-           "--ti", ti, "--out", str(out), "--save-worlds", save_worlds]
+    cmd = [
+        "ptinav",
+        "benchmark",
+        "--n",
+        str(n),
+        "--root-seed",
+        str(root_seed),
+        "--families",
+        ",".join(fam_list),
+        "--ti",
+        ti,
+        "--out",
+        str(out),
+        "--save-worlds",
+        save_worlds,
+    ]
     if time_scale != 1.0:
         cmd += ["--time-scale", f"{time_scale:g}"]
     if source != runner.DEFAULT_SOURCE:
         cmd += ["--source", source]
     if config is not None:
         cmd += ["--config", str(config)]
-    meta = {"command": shlex.join(cmd), "root_seed": root_seed, "n": n, "source": source,
-            "time_scale": time_scale, "execution": run.execution, "wall_s": run.wall_s}
-    summary = write_report(run.rows, run.trajectories, out, scenarios=run.scenarios, meta=meta,
-                           save_worlds=save_worlds, time_scale=time_scale,
-                           source=source if source != runner.DEFAULT_SOURCE else None, log=typer.echo,
-                           config=str(config) if config is not None else None)
+    meta = {
+        "command": shlex.join(cmd),
+        "root_seed": root_seed,
+        "n": n,
+        "source": source,
+        "time_scale": time_scale,
+        "execution": run.execution,
+        "wall_s": run.wall_s,
+    }
+    summary = write_report(
+        run.rows,
+        run.trajectories,
+        out,
+        scenarios=run.scenarios,
+        meta=meta,
+        save_worlds=save_worlds,
+        time_scale=time_scale,
+        source=source if source != runner.DEFAULT_SOURCE else None,
+        log=typer.echo,
+        config=str(config) if config is not None else None,
+    )
     verdict = summary["verdict"]
     for mode, v in verdict["by_ti"].items():
         if mode != verdict["judged_ti"]:
@@ -689,7 +922,9 @@ def benchmark(
         raise typer.Exit(1)
 
 
-def _benchmark_write_world(source: str, world: Tuple[str, int], write: Optional[Path], time_scale: float) -> None:
+def _benchmark_write_world(
+    source: str, world: Tuple[str, int], write: Optional[Path], time_scale: float
+) -> None:
     """``ptinav benchmark --world FAMILY SEED [--write FILE]``."""
     from ptinav.benchmark import runner
 
@@ -703,9 +938,13 @@ def _benchmark_write_world(source: str, world: Tuple[str, int], write: Optional[
     try:
         w, scn = runner.build_world(ws.make_world, family, seed, time_scale)
     except Exception as exc:
-        raise UserError(f"--world {family} {seed}: the world cannot be built ({runner._one_line(exc)})") from None
-    hint = (f"{family} world {seed} ({'reachable' if w.reachable else 'unreachable'}); run it: "
-            f"ptinav sim {write if write is not None else 'FILE.toml'} --seed {runner.run_seed_for(seed)} --ti polar")
+        raise UserError(
+            f"--world {family} {seed}: the world cannot be built ({runner._one_line(exc)})"
+        ) from None
+    hint = (
+        f"{family} world {seed} ({'reachable' if w.reachable else 'unreachable'}); run it: "
+        f"ptinav sim {write if write is not None else 'FILE.toml'} --seed {runner.run_seed_for(seed)} --ti polar"
+    )
     if write is None:
         typer.echo(scn.to_toml(), nl=False)
     else:

@@ -30,8 +30,17 @@ import textwrap
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Dict, Literal, Mapping, Optional, Tuple, Type, Union
 
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, StrictStr,
-                      ValidationError, create_model, model_validator)
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    StrictBool,
+    StrictStr,
+    ValidationError,
+    create_model,
+    model_validator,
+)
 from pydantic_core import PydanticCustomError
 
 from ptinav import tomlfile
@@ -40,13 +49,10 @@ from ptinav.devices.clock import port_problem
 from ptinav.nav.navigator import TaskParams
 from ptinav.nav.params import LoopParams, RobotLimits, WatchdogParams
 from ptinav.protocols.arcos import P3DXParams
-from ptinav.protocols.lms200 import BAUD_CODES as LMS_BAUDRATES
-from ptinav.protocols.lms200 import MIRROR_HZ as LMS_MIRROR_HZ
+from ptinav.protocols.lms200 import BAUD_CODES as LMS_BAUDRATES, MIRROR_HZ as LMS_MIRROR_HZ
 from ptinav.protocols.vg700 import BAUDRATE as GYRO_BAUDRATE
 
-
-__all__ = ["Config", "ConfigError", "config_from_dict", "config_from_toml", "load_config",
-           "SECTIONS"]
+__all__ = ["Config", "ConfigError", "config_from_dict", "config_from_toml", "load_config", "SECTIONS"]
 
 
 class ConfigError(ValueError):
@@ -70,14 +76,16 @@ class ConfigError(ValueError):
 
 # --- value types ---------------------------------------------------------------------
 
+
 def _real(value: Any) -> float:
     """A finite real number (an integer is welcome where a float is expected)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise PydanticCustomError("ptinav_type", "must be a number, got {value}", {"value": repr(value)})
     v = float(value)
     if not math.isfinite(v):
-        raise PydanticCustomError("ptinav_type", "must be a finite number, got {value}",
-                                  {"value": repr(value)})
+        raise PydanticCustomError(
+            "ptinav_type", "must be a finite number, got {value}", {"value": repr(value)}
+        )
     return v
 
 
@@ -86,9 +94,12 @@ def _int32(value: Any) -> int:
     the key's own bound comes from its dataclass)."""
     if isinstance(value, bool) or not isinstance(value, int):
         raise PydanticCustomError("ptinav_type", "must be an integer, got {value}", {"value": repr(value)})
-    if not -2 ** 31 <= value < 2 ** 31:
-        raise PydanticCustomError("ptinav_type", "must be an integer in −2147483648 … 2147483647, got {value}",
-                                  {"value": repr(value)})
+    if not -(2**31) <= value < 2**31:
+        raise PydanticCustomError(
+            "ptinav_type",
+            "must be an integer in −2147483648 … 2147483647, got {value}",
+            {"value": repr(value)},
+        )
     return value
 
 
@@ -114,8 +125,14 @@ def _attribute_docs(cls: type) -> Dict[str, str]:
     lines = doc.splitlines()
     out: Dict[str, str] = {}
     try:
-        i = next(k for k in range(len(lines) - 1)
-                 if lines[k].strip() == "Attributes" and set(lines[k + 1].strip()) == {"-"}) + 2
+        i = (
+            next(
+                k
+                for k in range(len(lines) - 1)
+                if lines[k].strip() == "Attributes" and set(lines[k + 1].strip()) == {"-"}
+            )
+            + 2
+        )
     except StopIteration:
         return out
     names: list = []
@@ -153,6 +170,7 @@ def _split_message(message: str) -> Tuple[str, str]:
 
 # --- sections ------------------------------------------------------------------------
 
+
 class _Section(BaseModel):
     """A table of the configuration: unknown keys are errors, values are frozen."""
 
@@ -169,9 +187,9 @@ class _Section(BaseModel):
             except ValueError as exc:
                 field, reason = _split_message(str(exc))
                 known = type(self).model_fields
-                raise PydanticCustomError("ptinav_value", "{reason}",
-                                          {"field": field if field in known else "",
-                                           "reason": reason}) from None
+                raise PydanticCustomError(
+                    "ptinav_value", "{reason}", {"field": field if field in known else "", "reason": reason}
+                ) from None
         return self
 
     def build(self):
@@ -211,51 +229,94 @@ def _nested_tables(obj: Any, into: Dict[str, Any]) -> Dict[str, Any]:
 class LmsSection(_Section):
     """The SICK LMS 200 (docs/devices.md, "SICK LMS 2xx")."""
 
-    port: Port = Field(default="/dev/ttyUSB0", description=(
-        "Serial device of the RS-422 adapter (a stable udev name such as /dev/ptinav-lms "
-        "is best)."))
-    baud: Literal[tuple(sorted(LMS_BAUDRATES))] = Field(default=500000, description=(
-        "Session line rate [bit/s]. The scanner boots at 9600; the driver starts there "
-        "(probing the other rates), then switches the scanner and the port to this rate."))
-    reflectivity: Literal["auto", "required", "off"] = Field(default="auto", description=(
-        "Range + reflectivity output (0xC4): 'auto' falls back to ranges only if the model "
-        "refuses, 'required' makes that an error, 'off' never asks."))
-    output_delay_s: Real = Field(default=0.0, ge=0.0, lt=1.0, description=(
-        "Time from the end of a sweep to the first byte of its telegram [s]; the driver "
-        "dates each scan from its arrival less this, the telegram's line time and half "
-        "the sweep (docs/devices.md, 'When a scan was taken'). 0 = output as the sweep "
-        "ends; measure it on your scanner."))
+    port: Port = Field(
+        default="/dev/ttyUSB0",
+        description=(
+            "Serial device of the RS-422 adapter (a stable udev name such as /dev/ptinav-lms is best)."
+        ),
+    )
+    baud: Literal[tuple(sorted(LMS_BAUDRATES))] = Field(
+        default=500000,
+        description=(
+            "Session line rate [bit/s]. The scanner boots at 9600; the driver starts there "
+            "(probing the other rates), then switches the scanner and the port to this rate."
+        ),
+    )
+    reflectivity: Literal["auto", "required", "off"] = Field(
+        default="auto",
+        description=(
+            "Range + reflectivity output (0xC4): 'auto' falls back to ranges only if the model "
+            "refuses, 'required' makes that an error, 'off' never asks."
+        ),
+    )
+    output_delay_s: Real = Field(
+        default=0.0,
+        ge=0.0,
+        lt=1.0,
+        description=(
+            "Time from the end of a sweep to the first byte of its telegram [s]; the driver "
+            "dates each scan from its arrival less this, the telegram's line time and half "
+            "the sweep (docs/devices.md, 'When a scan was taken'). 0 = output as the sweep "
+            "ends; measure it on your scanner."
+        ),
+    )
 
 
 class GyroSection(_Section):
     """The rate gyro (docs/devices.md, "Rate gyro")."""
 
-    model: Literal["vg700m"] = Field(default="vg700m", description=(
-        "Gyro protocol: 'vg700m' (Crossbow VG700M, the only one implemented)."))
+    model: Literal["vg700m"] = Field(
+        default="vg700m", description=("Gyro protocol: 'vg700m' (Crossbow VG700M, the only one implemented).")
+    )
     port: Port = Field(default="/dev/ttyUSB1", description="Serial device of the gyro.")
-    baud: Literal[GYRO_BAUDRATE] = Field(default=GYRO_BAUDRATE, description=(
-        "Line rate [bit/s]; the VG700M talks at 38400 only."))
-    mode: Literal["scaled", "angle"] = Field(default="scaled", description=(
-        "Measurement type: 'scaled' (rates, accelerations) or 'angle' (also roll, pitch)."))
-    rate_range_dps: Real = Field(default=200.0, gt=0.0, le=2000.0, description=(
-        "RR: the unit's rate range [deg/s] (its data sheet; 200 for the VG700MB-200)."))
-    accel_range_g: Real = Field(default=4.0, gt=0.0, le=100.0, description=(
-        "GR: the unit's acceleration range [g]."))
+    baud: Literal[GYRO_BAUDRATE] = Field(
+        default=GYRO_BAUDRATE, description=("Line rate [bit/s]; the VG700M talks at 38400 only.")
+    )
+    mode: Literal["scaled", "angle"] = Field(
+        default="scaled",
+        description=("Measurement type: 'scaled' (rates, accelerations) or 'angle' (also roll, pitch)."),
+    )
+    rate_range_dps: Real = Field(
+        default=200.0,
+        gt=0.0,
+        le=2000.0,
+        description=("RR: the unit's rate range [deg/s] (its data sheet; 200 for the VG700MB-200)."),
+    )
+    accel_range_g: Real = Field(
+        default=4.0, gt=0.0, le=100.0, description=("GR: the unit's acceleration range [g].")
+    )
 
 
 class RobotSection(_Section):
     """The Pioneer P3-DX (docs/devices.md, "Pioneer P3-DX")."""
 
-    port: Port = Field(default="/dev/ttyS0", description=(
-        "Serial device of the robot, or socket://HOST:PORT for a TCP server "
-        "(simulators and the emulator listen on socket://127.0.0.1:8101)."))
-    baud: Literal[9600, 19200, 38400, 57600, 115200] = Field(default=115200, description=(
-        "Serial line rate [bit/s] (ignored for TCP)."))
-    ticks_per_m: Real = Field(default=P3DXParams().ticks_per_m, ge=1000.0, le=1e7, description=(
-        "Encoder ticks per metre of wheel travel (an assumption to calibrate, docs/devices.md)."))
-    pulse_period_s: Real = Field(default=0.5, ge=0.02, lt=2.0, description=(
-        "Keep-alive: PULSE whenever nothing was written for this long [s], 0.02 … < 2 "
-        "(ARCOS stops the motors after 2 s of silence)."))
+    port: Port = Field(
+        default="/dev/ttyS0",
+        description=(
+            "Serial device of the robot, or socket://HOST:PORT for a TCP server "
+            "(simulators and the emulator listen on socket://127.0.0.1:8101)."
+        ),
+    )
+    baud: Literal[9600, 19200, 38400, 57600, 115200] = Field(
+        default=115200, description=("Serial line rate [bit/s] (ignored for TCP).")
+    )
+    ticks_per_m: Real = Field(
+        default=P3DXParams().ticks_per_m,
+        ge=1000.0,
+        le=1e7,
+        description=(
+            "Encoder ticks per metre of wheel travel (an assumption to calibrate, docs/devices.md)."
+        ),
+    )
+    pulse_period_s: Real = Field(
+        default=0.5,
+        ge=0.02,
+        lt=2.0,
+        description=(
+            "Keep-alive: PULSE whenever nothing was written for this long [s], 0.02 … < 2 "
+            "(ARCOS stops the motors after 2 s of silence)."
+        ),
+    )
 
 
 def _table_class_name(table: str) -> str:
@@ -266,8 +327,13 @@ def _table_class_name(table: str) -> str:
 #: groups of NavigationParams() — so its defaults (e.g. the navigator's
 #: ``histogram.equalize_sectors = true``) are the file's — with its own scalars in
 #: [navigation]; the loop tables come from ptinav.nav.params.
-_DEFAULTS: Dict[str, Any] = {"limits": RobotLimits(), "watchdog": WatchdogParams(), "loop": LoopParams(),
-                             "task": TaskParams(), "navigation": NavigationParams()}
+_DEFAULTS: Dict[str, Any] = {
+    "limits": RobotLimits(),
+    "watchdog": WatchdogParams(),
+    "loop": LoopParams(),
+    "task": TaskParams(),
+    "navigation": NavigationParams(),
+}
 _nested_tables(_DEFAULTS["navigation"], _DEFAULTS)
 
 #: Tables in file order, with their models.
@@ -304,14 +370,22 @@ class _ConfigBase(BaseModel):
         if s.beams != LMS_VALUES:
             _fail("scan.beams", f"must be {LMS_VALUES}: the LMS 2xx driver runs the 180°/1° variant")
         if abs(s.first_bearing_rad - LMS_FIRST_BEARING_RAD) > 1e-9:
-            _fail("scan.first_bearing_rad", f"must be {LMS_FIRST_BEARING_RAD!r} (−90°): value 0 of "
-                                            "the LMS 2xx 180° variant is the rightmost")
+            _fail(
+                "scan.first_bearing_rad",
+                f"must be {LMS_FIRST_BEARING_RAD!r} (−90°): value 0 of "
+                "the LMS 2xx 180° variant is the rightmost",
+            )
         if abs(s.angular_step_rad - LMS_STEP_RAD) > 1e-9:
-            _fail("scan.angular_step_rad", f"must be {LMS_STEP_RAD!r} (1°): the LMS 2xx driver "
-                                           "runs the 180°/1° variant")
+            _fail(
+                "scan.angular_step_rad",
+                f"must be {LMS_STEP_RAD!r} (1°): the LMS 2xx driver runs the 180°/1° variant",
+            )
         if abs(s.scan_period_s - LMS_SCAN_PERIOD_S) > 1e-12:
-            _fail("scan.scan_period_s", f"must be {LMS_SCAN_PERIOD_S!r} (1/75 s): the LMS 2xx mirror "
-                                        "turns at 75 Hz in the 180°/1° variant the driver runs")
+            _fail(
+                "scan.scan_period_s",
+                f"must be {LMS_SCAN_PERIOD_S!r} (1/75 s): the LMS 2xx mirror "
+                "turns at 75 Hz in the 180°/1° variant the driver runs",
+            )
         try:
             NavigationCycle(self.navigation_params())  # the core's cross-checks
         except ValueError as exc:
@@ -397,8 +471,11 @@ class _ConfigBase(BaseModel):
         return p
 
 
-Config = create_model("Config", __base__=_ConfigBase,
-                      **{name: (model, Field(default_factory=model)) for name, model in SECTIONS.items()})
+Config = create_model(
+    "Config",
+    __base__=_ConfigBase,
+    **{name: (model, Field(default_factory=model)) for name, model in SECTIONS.items()},
+)
 Config.__doc__ = _ConfigBase.__doc__
 
 
@@ -429,6 +506,7 @@ def _toml_value(v: Any) -> str:
 
 # --- reading -------------------------------------------------------------------------
 
+
 def _error(exc: ValidationError, source: str) -> ConfigError:
     """The first problem of a pydantic ``ValidationError`` as a :class:`ConfigError`."""
     err = exc.errors()[0]
@@ -449,8 +527,9 @@ def _error(exc: ValidationError, source: str) -> ConfigError:
     if err["type"] in ("ptinav_type",):
         return ConfigError(key, msg, source)
     if err["type"] == "literal_error":
-        return ConfigError(key, f"must be {ctx.get('expected', 'one of the allowed values')}, got "
-                                f"{err['input']!r}", source)
+        return ConfigError(
+            key, f"must be {ctx.get('expected', 'one of the allowed values')}, got {err['input']!r}", source
+        )
     if err["type"] == "model_type":
         return ConfigError(key, "must be a table", source)
     if err["type"] == "greater_than":

@@ -45,10 +45,10 @@ from ptinav.emulators.gyro import VG700Emulator
 from ptinav.emulators.lms200 import LMS200Emulator, lms_model
 from ptinav.emulators.p3dx import P3DXEmulator, P3DXState
 from ptinav.emulators.pty import FaultConfig
+from ptinav.frames import gravity_in_body
 from ptinav.p3dx_geometry import diff_conv_factor, wheel_speeds
 from ptinav.protocols.arcos import P3DXParams
 from ptinav.protocols.vg700 import R_FRD_TO_FLU
-from ptinav.frames import gravity_in_body
 from ptinav.sim.lidar import LMS_N_BEAMS, Lms200Model, pose_between
 from ptinav.sim.robot import NavFrame, P3dxModel
 from ptinav.sim.scenario import Scenario
@@ -108,16 +108,18 @@ class FaultPlan:
             if not (math.isfinite(start) and start >= 0.0 and math.isfinite(length) and length > 0.0):
                 raise ValueError("FaultPlan.laser_stall: needs start >= 0 and duration > 0 [s]")
             object.__setattr__(self, "laser_stall", (start, length))
-        if self.laser_reopen_at_s is not None and not (math.isfinite(self.laser_reopen_at_s)
-                                                       and self.laser_reopen_at_s >= 0.0):
+        if self.laser_reopen_at_s is not None and not (
+            math.isfinite(self.laser_reopen_at_s) and self.laser_reopen_at_s >= 0.0
+        ):
             raise ValueError("FaultPlan.laser_reopen_at_s: must be >= 0 [s]")
         if not (math.isfinite(self.laser_reopen_downtime_s) and self.laser_reopen_downtime_s > 0.0):
             raise ValueError("FaultPlan.laser_reopen_downtime_s: must be > 0 [s]")
 
     @property
     def any(self) -> bool:
-        return bool(self.bit_flip_rate or self.drop_rate or self.laser_stall
-                    or self.laser_reopen_at_s is not None)
+        return bool(
+            self.bit_flip_rate or self.drop_rate or self.laser_stall or self.laser_reopen_at_s is not None
+        )
 
 
 @dataclass
@@ -153,9 +155,10 @@ class WorldLog:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         paths = []
-        for name, header, rows in (("emulator_commands.csv", ("t", "v", "omega"), self.commands),
-                                   ("emulator_states.csv",
-                                    ("t", "t_sim", "x", "y", "z", "yaw", "v", "omega"), self.states)):
+        for name, header, rows in (
+            ("emulator_commands.csv", ("t", "v", "omega"), self.commands),
+            ("emulator_states.csv", ("t", "t_sim", "x", "y", "z", "yaw", "v", "omega"), self.states),
+        ):
             p = out / name
             with p.open("w", newline="", encoding="utf-8") as fh:
                 w = csv.writer(fh)
@@ -194,11 +197,18 @@ class EmulatedRobot:
         The laser powers up with real-time indices on (availability bit 1).
     """
 
-    def __init__(self, scenario: Scenario, port_dir: Union[str, Path], *,
-                 tcp_port: Optional[int] = 8101, tcp_host: str = "127.0.0.1",
-                 faults: FaultPlan = FaultPlan(), seed: Optional[int] = None,
-                 lms_variant: str = DEFAULT_LMS_VARIANT,
-                 lms_real_time_indices: bool = False) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        port_dir: Union[str, Path],
+        *,
+        tcp_port: Optional[int] = 8101,
+        tcp_host: str = "127.0.0.1",
+        faults: FaultPlan = FaultPlan(),
+        seed: Optional[int] = None,
+        lms_variant: str = DEFAULT_LMS_VARIANT,
+        lms_real_time_indices: bool = False,
+    ) -> None:
         lms_model(lms_variant)  # a clear error before anything is opened
         if not isinstance(scenario, Scenario):
             raise ValueError("scenario: expected a ptinav.sim.Scenario")
@@ -210,8 +220,9 @@ class EmulatedRobot:
         seeds = np.random.SeedSequence(self.seed).spawn(2)
         self.terrain = Terrain.from_scenario(scenario)
         self.robot = P3dxModel.from_scenario(self.terrain, scenario, seed=np.random.default_rng(seeds[0]))
-        self.lidar = Lms200Model(self.terrain, params=scenario.lidar_params(),
-                                 seed=np.random.default_rng(seeds[1]))
+        self.lidar = Lms200Model(
+            self.terrain, params=scenario.lidar_params(), seed=np.random.default_rng(seeds[1])
+        )
         # the robot loop's navigation frame: level, at the start's position and heading
         # (TaskParams.level_start, docs/navigator.md); its roll and pitch it measures
         self.frame = NavFrame.from_start(self.robot.true_pose, level=True)
@@ -239,23 +250,32 @@ class EmulatedRobot:
         d.mkdir(parents=True, exist_ok=True)
         self.port_dir = d
         self.lms_variant = lms_variant
-        self.lms = LMS200Emulator(self._scan_at_tick, symlink=d / "lms", model=lms_variant,
-                                  availability=0x02 if lms_real_time_indices else 0)
+        self.lms = LMS200Emulator(
+            self._scan_at_tick,
+            symlink=d / "lms",
+            model=lms_variant,
+            availability=0x02 if lms_real_time_indices else 0,
+        )
         self.gyro = VG700Emulator(self._rates_source, accel_source=self._accel_source, symlink=d / "gyro")
         # the P3-DX emulators describe the simulated robot: DiffConvFactor from its kinematic
         # track, and its speed and acceleration limits in SETV / SETRV clamping and CONFIGpac
         rp = self.robot.params
-        robot_kw = dict(on_estop=self._on_estop, on_watchdog=self._on_watchdog,
-                        params=P3DXParams(diff_conv_factor=diff_conv_factor(rp.kinematic_track_m)),
-                        max_v_mps=rp.max_speed_m_s, max_omega_radps=rp.max_turn_rate_rad_s,
-                        accel_mps2=rp.accel_m_s2, rot_accel_radps2=rp.turn_accel_rad_s2)
-        self.p3dx = P3DXEmulator(self._on_command, self._state_source, symlink=d / "robot",
-                                 **robot_kw)
+        robot_kw = dict(
+            on_estop=self._on_estop,
+            on_watchdog=self._on_watchdog,
+            params=P3DXParams(diff_conv_factor=diff_conv_factor(rp.kinematic_track_m)),
+            max_v_mps=rp.max_speed_m_s,
+            max_omega_radps=rp.max_turn_rate_rad_s,
+            accel_mps2=rp.accel_m_s2,
+            rot_accel_radps2=rp.turn_accel_rad_s2,
+        )
+        self.p3dx = P3DXEmulator(self._on_command, self._state_source, symlink=d / "robot", **robot_kw)
         self.p3dx_tcp: Optional[P3DXEmulator] = None
         if tcp_port is not None:
             try:
-                self.p3dx_tcp = P3DXEmulator(self._on_command, self._state_source,
-                                             tcp_address=(tcp_host, int(tcp_port)), **robot_kw)
+                self.p3dx_tcp = P3DXEmulator(
+                    self._on_command, self._state_source, tcp_address=(tcp_host, int(tcp_port)), **robot_kw
+                )
             except OSError as exc:
                 for emu in (self.lms, self.gyro, self.p3dx):
                     emu.stop()
@@ -318,10 +338,13 @@ class EmulatedRobot:
         base = base if base is not None else Config()
         robot_port = self.p3dx_tcp.port if (via_tcp and self.p3dx_tcp is not None) else self.p3dx.port
         tolerance = self.scenario.goal.tolerance
-        return base.replace(lms={"port": self.lms.port, "baud": 500000},
-                            gyro={"port": self.gyro.port}, robot={"port": robot_port,
-                                                                   "ticks_per_m": self.p3dx.params.ticks_per_m},
-                            mount=asdict(self.lidar.mount), steering={"goal_tolerance_m": tolerance})
+        return base.replace(
+            lms={"port": self.lms.port, "baud": 500000},
+            gyro={"port": self.gyro.port},
+            robot={"port": robot_port, "ticks_per_m": self.p3dx.params.ticks_per_m},
+            mount=asdict(self.lidar.mount),
+            steering={"goal_tolerance_m": tolerance},
+        )
 
     def snapshot(self) -> dict:
         """The robot now: time, true pose in the navigation frame, actual speeds, command,
@@ -331,10 +354,18 @@ class EmulatedRobot:
             cmd = self._cmd
         gx, gy = self.scenario.goal.xy
         p = self.robot.true_pose
-        return {"t_sim": s[1] if s else 0.0, "x": s[2] if s else 0.0, "y": s[3] if s else 0.0,
-                "yaw": s[5] if s else 0.0, "v": s[6] if s else 0.0, "omega": s[7] if s else 0.0,
-                "v_cmd": cmd[0], "omega_cmd": cmd[1],
-                "distance_to_goal_m": math.hypot(gx - p.x, gy - p.y), "event": self.robot.event}
+        return {
+            "t_sim": s[1] if s else 0.0,
+            "x": s[2] if s else 0.0,
+            "y": s[3] if s else 0.0,
+            "yaw": s[5] if s else 0.0,
+            "v": s[6] if s else 0.0,
+            "omega": s[7] if s else 0.0,
+            "v_cmd": cmd[0],
+            "omega_cmd": cmd[1],
+            "distance_to_goal_m": math.hypot(gx - p.x, gy - p.y),
+            "event": self.robot.event,
+        }
 
     # -- emulator callbacks (emulator threads) ----------------------------------------
     def _scan_source(self):
@@ -412,9 +443,16 @@ class EmulatedRobot:
         ticks_l, ticks_r = self.robot.encoder_ticks
         nav = self.frame.to_nav(pose_w)
         v_l, v_r = wheel_speeds(v, omega, self.robot.params.kinematic_track_m)
-        state = P3DXState(x_m=nav.x, y_m=nav.y, theta_rad=nav.yaw, v_left_mps=v_l,
-                          v_right_mps=v_r, left_travel_m=ticks_l / k,
-                          right_travel_m=ticks_r / k, omega_radps=float(omega))
+        state = P3DXState(
+            x_m=nav.x,
+            y_m=nav.y,
+            theta_rad=nav.yaw,
+            v_left_mps=v_l,
+            v_right_mps=v_r,
+            left_travel_m=ticks_l / k,
+            right_travel_m=ticks_r / k,
+            omega_radps=float(omega),
+        )
         with self._lock:
             self._state = state
             if scan is not None:
@@ -459,8 +497,9 @@ class EmulatedRobot:
             self._publish(step.pose, step.v, step.omega, (ranges, scan.reflectivity))
             if step.gyro.t.size:
                 with self._lock:
-                    self._gyro_integral = self._gyro_integral + \
-                        step.gyro.rates.sum(axis=0) / self.robot.params.gyro_rate_hz
+                    self._gyro_integral = (
+                        self._gyro_integral + step.gyro.rates.sum(axis=0) / self.robot.params.gyro_rate_hz
+                    )
                     self._gyro_integral_t = now
                     self._gyro_rate = step.gyro.rates[-1].copy()
             nav = self.frame.to_nav(step.pose)
@@ -479,24 +518,34 @@ class EmulatedRobot:
         if not done["on"]:
             done["on"] = True
             if plan.bit_flip_rate or plan.drop_rate:
-                emus = {"lms": [self.lms], "gyro": [self.gyro],
-                        "robot": [e for e in (self.p3dx, self.p3dx_tcp) if e is not None]}
+                emus = {
+                    "lms": [self.lms],
+                    "gyro": [self.gyro],
+                    "robot": [e for e in (self.p3dx, self.p3dx_tcp) if e is not None],
+                }
                 for i, name in enumerate(plan.devices):
                     for j, emu in enumerate(emus[name]):
-                        emu.faults = FaultConfig(bit_flip_rate=plan.bit_flip_rate,
-                                                 drop_rate=plan.drop_rate, seed=plan.seed + 10 * i + j)
-                self.log.events.append({"event": "faults_on", "t": now,
-                                        "bit_flip_rate": plan.bit_flip_rate,
-                                        "drop_rate": plan.drop_rate, "devices": list(plan.devices)})
+                        emu.faults = FaultConfig(
+                            bit_flip_rate=plan.bit_flip_rate,
+                            drop_rate=plan.drop_rate,
+                            seed=plan.seed + 10 * i + j,
+                        )
+                self.log.events.append(
+                    {
+                        "event": "faults_on",
+                        "t": now,
+                        "bit_flip_rate": plan.bit_flip_rate,
+                        "drop_rate": plan.drop_rate,
+                        "devices": list(plan.devices),
+                    }
+                )
         if plan.laser_stall is not None and not done["stall"] and now >= t0 + plan.laser_stall[0]:
             done["stall"] = True
             length = plan.laser_stall[1]
             self.lms.stall(length)
             self.log.events.append({"event": "laser_stall", "t": now, "start": now, "end": now + length})
-        if plan.laser_reopen_at_s is not None and not done["reopen"] \
-                and now >= t0 + plan.laser_reopen_at_s:
+        if plan.laser_reopen_at_s is not None and not done["reopen"] and now >= t0 + plan.laser_reopen_at_s:
             done["reopen"] = True
             down = plan.laser_reopen_downtime_s
             self.lms.reopen_port(down)
-            self.log.events.append({"event": "laser_reopen", "t": now, "closed": now,
-                                    "reopened": now + down})
+            self.log.events.append({"event": "laser_reopen", "t": now, "closed": now, "reopened": now + down})

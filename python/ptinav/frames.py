@@ -57,6 +57,7 @@ TWO_PI = 2.0 * math.pi
 
 # --- angle wrapping (docs/conventions.md, "Frames and units") ---------------------------
 
+
 def wrap_2pi(a):
     """Angle(s) [rad] wrapped into [0, 2π): the range of headings, yaw and bearings (Eq. 17).
 
@@ -91,6 +92,7 @@ def sector_of(direction_rad: float, sectors: int) -> int:
 
 # --- frames in the plane: a pose (x0, y0, yaw0) of a frame in its parent -----------------
 
+
 def xy_in_frame(x, y, x0: float, y0: float, yaw0: float):
     """A point (x, y) of the parent frame expressed in the frame at (x0, y0, yaw0):
     Rz(yaw0)ᵀ·(p − p0). Scalars or arrays (element by element)."""
@@ -108,16 +110,19 @@ def xy_from_frame(u, v, x0: float, y0: float, yaw0: float):
 
 # --- rotations: R = Rz(yaw)·Ry(pitch)·Rx(roll) (docs/conventions.md, "Frames and units") ---
 
+
 def rotation_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """R = Rz(yaw)·Ry(pitch)·Rx(roll), 3 × 3: the columns are the rotated frame's axes."""
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def euler_from_rotation(r: np.ndarray) -> Tuple[float, float, float]:
@@ -156,13 +161,18 @@ def euler_rates_from_body_rates(rates, roll: float, pitch: float) -> np.ndarray:
 
 # --- quaternions (x, y, z, w), the order of ROS messages and three.js -----------------------
 
+
 def quaternion_from_euler(roll: float, pitch: float, yaw: float) -> Tuple[float, float, float, float]:
     """(x, y, z, w) of R = Rz(yaw)·Ry(pitch)·Rx(roll)."""
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
+    return (
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    )
 
 
 def quaternion_from_yaw(yaw: float) -> Tuple[float, float, float, float]:
@@ -176,6 +186,7 @@ def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
 
 
 # --- the navigation frame (docs/conventions.md, "Frames and units") --------------------
+
 
 def _pose_matrix(p: Pose) -> Tuple[np.ndarray, np.ndarray]:
     return rotation_from_euler(p.roll, p.pitch, p.yaw), np.array([p.x, p.y, p.z])

@@ -39,15 +39,17 @@ def diff_conv_factor(kinematic_track_m: float = KINEMATIC_TRACK_M) -> float:
     return 2.0 / (kinematic_track_m * 1000.0)
 
 
-def wheel_speeds(v_mps: float, omega_radps: float,
-                 kinematic_track_m: float = KINEMATIC_TRACK_M) -> Tuple[float, float]:
+def wheel_speeds(
+    v_mps: float, omega_radps: float, kinematic_track_m: float = KINEMATIC_TRACK_M
+) -> Tuple[float, float]:
     """(left, right) wheel speeds [m/s] of a body moving at v [m/s] and turning at ω
     [rad/s]: v ∓ ω · track / 2."""
     half = 0.5 * kinematic_track_m
     return v_mps - omega_radps * half, v_mps + omega_radps * half
 
 
-def body_velocity(v_left_mps: float, v_right_mps: float,
-                  kinematic_track_m: float = KINEMATIC_TRACK_M) -> Tuple[float, float]:
+def body_velocity(
+    v_left_mps: float, v_right_mps: float, kinematic_track_m: float = KINEMATIC_TRACK_M
+) -> Tuple[float, float]:
     """(v [m/s], ω [rad/s]) of wheel speeds [m/s]: the inverse of :func:`wheel_speeds`."""
     return 0.5 * (v_left_mps + v_right_mps), (v_right_mps - v_left_mps) / kinematic_track_m

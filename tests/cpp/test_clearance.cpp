@@ -176,8 +176,9 @@ TEST(Clearance, ATurnInPlaceNeedsItsCircleSeenAndSmooth) {
   EXPECT_EQ(out.pivot_reason, 1);
   ClearanceParams seen_off = p;
   seen_off.require_seen_under_body = false;
-  EXPECT_TRUE(check(behind, 100.0, {}, seen_off).pivot_free);  // unseen only counts with require_seen_under_body
-  EXPECT_TRUE(check(behind, 100.0, {}, on()).pivot_free);      // and the circle only with check_pivot
+  EXPECT_TRUE(
+      check(behind, 100.0, {}, seen_off).pivot_free);      // unseen only counts with require_seen_under_body
+  EXPECT_TRUE(check(behind, 100.0, {}, on()).pivot_free);  // and the circle only with check_pivot
   // A 10 cm box edge 0.25 m beside the RGC.
   World box;
   for (int r = 0; r < kG; ++r)

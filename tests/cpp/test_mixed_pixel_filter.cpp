@@ -91,8 +91,8 @@ TEST(MixedPixelFilter, ADifferenceEqualToTheThresholdIsNotAJump) {
 
 TEST(MixedPixelFilter, OtherIsolatedPointsAreSkippedToFindTheNeighbours) {
   // Isolated 3 and 4 share the neighbours: segment 0 (100) on the left, 1 (120) on the right.
-  const Filtered f = run(vec({100, 100, 100, 200, 110, 120, 120, 120}),
-                         labels_of({0, 0, 0, -1, -1, 1, 1, 1}));
+  const Filtered f =
+      run(vec({100, 100, 100, 200, 110, 120, 120, 120}), labels_of({0, 0, 0, -1, -1, 1, 1, 1}));
   EXPECT_EQ(f.keep, mask({1, 1, 1, 0, 1, 1, 1, 1}));
   EXPECT_EQ(f.stats.isolated, 2);
   EXPECT_EQ(f.stats.removed, 1);
@@ -116,15 +116,14 @@ TEST(MixedPixelFilter, BesideAGapTheOneExistingSideDecides) {
   EXPECT_EQ(f.stats.removed, 1);
   // The same on the other side of the point.
   const Eigen::VectorXi mirrored = labels_of({0, 0, 0, -1, -2, 1, 1, 1});
-  EXPECT_EQ(run(vec({100, 100, 100, 200, 0, 200, 200, 200}), mirrored).keep,
-            mask({1, 1, 1, 0, 0, 1, 1, 1}));
+  EXPECT_EQ(run(vec({100, 100, 100, 200, 0, 200, 200, 200}), mirrored).keep, mask({1, 1, 1, 0, 0, 1, 1, 1}));
 }
 
 TEST(MixedPixelFilter, WithNoSegmentOnEitherSideTheIsolatedPointIsKept) {
   EXPECT_EQ(run(vec({0, 250, 0}), labels_of({-2, -1, -2})).keep, mask({0, 1, 0}));
   EXPECT_EQ(run(vec({0, 250}), labels_of({-1, -1})).keep, mask({1, 1}));
-  const Filtered f = run(vec({100, 100, 100, 0, 250, 0, 100, 100, 100}),
-                         labels_of({0, 0, 0, -2, -1, -2, 1, 1, 1}));
+  const Filtered f =
+      run(vec({100, 100, 100, 0, 250, 0, 100, 100, 100}), labels_of({0, 0, 0, -2, -1, -2, 1, 1, 1}));
   EXPECT_TRUE(f.keep[4]);
   EXPECT_EQ(f.stats.isolated, 1);
   EXPECT_EQ(f.stats.removed, 0);

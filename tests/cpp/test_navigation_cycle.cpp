@@ -16,8 +16,7 @@ constexpr double kScanPeriod = 1.0 / 75.0;
 
 /// Flat ground at z = −kAxleHeight in n, with an optional step (curb) of `step_height`
 /// for x ≥ step_x. Returns the range of the beam at `bearing` from `pose`, or 0 (no echo).
-double cast(const Pose& pose, const MountParams& mount, double bearing, double step_x,
-            double step_height) {
+double cast(const Pose& pose, const MountParams& mount, double bearing, double step_x, double step_height) {
   const Eigen::Isometry3d t = transform_nb(pose) * transform_br(mount);
   const Eigen::Vector3d o = t.translation();
   const Eigen::Vector3d u = t.linear() * Eigen::Vector3d(std::cos(bearing), std::sin(bearing), 0.0);

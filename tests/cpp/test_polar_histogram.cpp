@@ -43,14 +43,14 @@ Eigen::VectorXd sector_weights(const PolarHistogram& ph) {
 
 TEST(SectorOfOffset, AxesAndDiagonalsOpenTheirSectors) {
   EXPECT_EQ(sector_of_offset(1, 0, 72), 0);
-  EXPECT_EQ(sector_of_offset(3, 3, 72), 9);    // 45° exactly
-  EXPECT_EQ(sector_of_offset(0, 2, 72), 18);   // 90°
-  EXPECT_EQ(sector_of_offset(-1, 1, 72), 27);  // 135°
-  EXPECT_EQ(sector_of_offset(-5, 0, 72), 36);  // 180°
-  EXPECT_EQ(sector_of_offset(0, -1, 72), 54);  // 270°
-  EXPECT_EQ(sector_of_offset(7, -7, 72), 63);  // 315°
-  EXPECT_EQ(sector_of_offset(10, 1, 72), 1);   // atan(0.1) = 5.71°
-  EXPECT_EQ(sector_of_offset(27, -1, 72), 71); // 357.9°
+  EXPECT_EQ(sector_of_offset(3, 3, 72), 9);     // 45° exactly
+  EXPECT_EQ(sector_of_offset(0, 2, 72), 18);    // 90°
+  EXPECT_EQ(sector_of_offset(-1, 1, 72), 27);   // 135°
+  EXPECT_EQ(sector_of_offset(-5, 0, 72), 36);   // 180°
+  EXPECT_EQ(sector_of_offset(0, -1, 72), 54);   // 270°
+  EXPECT_EQ(sector_of_offset(7, -7, 72), 63);   // 315°
+  EXPECT_EQ(sector_of_offset(10, 1, 72), 1);    // atan(0.1) = 5.71°
+  EXPECT_EQ(sector_of_offset(27, -1, 72), 71);  // 357.9°
   EXPECT_EQ(sector_of_offset(1, 0, 4), 0);
   EXPECT_EQ(sector_of_offset(0, 1, 4), 1);
 }
@@ -210,7 +210,7 @@ TEST(PolarHistogram, ComputeAgreesWithAccumulateOfItsOwnWindowTi) {
   GridD e = ramp(63, deg2rad(4), 1.0);
   GridU8 seen = GridU8::Ones(63, 63);
   for (int r = 30; r < 40; ++r)
-    for (int c = 35; c < 63; ++c) e(r, c) += 0.12;  // a step
+    for (int c = 35; c < 63; ++c) e(r, c) += 0.12;        // a step
   for (int r = 0; r < 63; r += 3) seen.row(r).setZero();  // every third row unseen
   PolarHistogramParams p;
   p.unknown_ti = 0.5;

@@ -269,8 +269,7 @@ TEST(PoseEstimator, BadTimestampsAndSamplesAreRejected) {
   EXPECT_THROW(est.add_gyro(1.03, Eigen::Vector3d(0, std::nan(""), 0)), std::invalid_argument);
   EXPECT_THROW(est.add_encoders(0.5, 0.0, 0.0), std::invalid_argument);  // before the reset
   EXPECT_THROW(est.add_encoders(1.0, 0.0, 0.0), std::invalid_argument);  // at the reset
-  EXPECT_THROW(est.add_encoders(1.1, std::numeric_limits<double>::infinity(), 0.0),
-               std::invalid_argument);
+  EXPECT_THROW(est.add_encoders(1.1, std::numeric_limits<double>::infinity(), 0.0), std::invalid_argument);
   EXPECT_THROW(est.pose_at(std::nan("")), std::invalid_argument);
   // Rejected samples leave the state alone; an encoder sample older than the newest gyro
   // sample is fine (the streams are independent).

@@ -22,7 +22,8 @@ HeightField make_field(int rows, int cols, double res, const std::function<doubl
                        float refl = 0.5f, int block = 8) {
   std::vector<float> heights(static_cast<size_t>(rows) * cols), material(heights.size(), refl);
   for (int r = 0; r < rows; ++r)
-    for (int c = 0; c < cols; ++c) heights[static_cast<size_t>(r) * cols + c] = static_cast<float>(h(c * res, r * res));
+    for (int c = 0; c < cols; ++c)
+      heights[static_cast<size_t>(r) * cols + c] = static_cast<float>(h(c * res, r * res));
   return HeightField(rows, cols, res, heights, material, block);
 }
 
@@ -31,7 +32,8 @@ const double kRes = 0.02;
 }  // namespace
 
 TEST(HeightField, BilinearHeightReproducesAPlaneAndIsNaNOutside) {
-  const HeightField f = make_field(51, 101, kRes, [](double x, double y) { return 0.1 * x - 0.05 * y + 0.2; });
+  const HeightField f =
+      make_field(51, 101, kRes, [](double x, double y) { return 0.1 * x - 0.05 * y + 0.2; });
   EXPECT_NEAR(f.height(1.237, 0.411), 0.1 * 1.237 - 0.05 * 0.411 + 0.2, 1e-6);
   EXPECT_TRUE(std::isnan(f.height(-0.01, 0.5)));
   EXPECT_TRUE(std::isnan(f.height(0.5, 1.0 + 1e-6)));
@@ -76,7 +78,8 @@ TEST(CastRay, GrazingRayHitsAnInclinedPlaneAtAnalyticRange) {
 TEST(CastRay, HorizontalRayHitsAStepFaceHalfARasterBeforeTheEdge) {
   // Nodes at x ≥ 2 are 0.5 m high: the bilinear face rises linearly over [2 − res, 2], so
   // z = 0.25 is met at x = 2 − res/2.
-  const HeightField f = make_field(51, 201, kRes, [](double x, double) { return x >= 2.0 - 1e-9 ? 0.5 : 0.0; });
+  const HeightField f =
+      make_field(51, 201, kRes, [](double x, double) { return x >= 2.0 - 1e-9 ? 0.5 : 0.0; });
   const RayHit h = cast_ray(f, {0.5, 0.5, 0.25}, {1.0, 0.0, 0.0}, 8.0);
   ASSERT_TRUE(h.hit);
   EXPECT_NEAR(h.range_m, 2.0 - kRes / 2 - 0.5, 1e-6);
@@ -85,10 +88,10 @@ TEST(CastRay, HorizontalRayHitsAStepFaceHalfARasterBeforeTheEdge) {
 
 TEST(CastRay, RayAboveEverythingOrBeyondMaxRangeOrLeavingTheFieldMisses) {
   const HeightField f = make_field(51, 201, kRes, [](double x, double) { return x >= 2.0 ? 0.5 : 0.0; });
-  EXPECT_FALSE(cast_ray(f, {0.5, 0.5, 0.6}, {1.0, 0.0, 0.0}, 8.0).hit);   // passes over the step
-  EXPECT_FALSE(cast_ray(f, {0.5, 0.5, 0.25}, {1.0, 0.0, 0.0}, 1.0).hit);  // step at 1.49 m > 1 m
-  EXPECT_FALSE(cast_ray(f, {0.5, 0.5, 0.25}, {-1.0, 0.0, 0.0}, 8.0).hit); // leaves the field
-  EXPECT_FALSE(cast_ray(f, {0.5, 0.5, 0.25}, {0.0, 0.0, 1.0}, 8.0).hit);  // looks up
+  EXPECT_FALSE(cast_ray(f, {0.5, 0.5, 0.6}, {1.0, 0.0, 0.0}, 8.0).hit);    // passes over the step
+  EXPECT_FALSE(cast_ray(f, {0.5, 0.5, 0.25}, {1.0, 0.0, 0.0}, 1.0).hit);   // step at 1.49 m > 1 m
+  EXPECT_FALSE(cast_ray(f, {0.5, 0.5, 0.25}, {-1.0, 0.0, 0.0}, 8.0).hit);  // leaves the field
+  EXPECT_FALSE(cast_ray(f, {0.5, 0.5, 0.25}, {0.0, 0.0, 1.0}, 8.0).hit);   // looks up
 }
 
 TEST(CastRay, VerticalRayHitsTheSurfaceBelowIt) {
@@ -125,7 +128,10 @@ TEST(CastRay, SkipBlocksFindTheSameHitAsAPlainFineMarch) {
       const Eigen::Vector3d p = o + t * d;
       const double z = coarse.height(p.x(), p.y());
       if (std::isnan(z)) break;
-      if (p.z() <= z) { t_bf = t; break; }
+      if (p.z() <= z) {
+        t_bf = t;
+        break;
+      }
     }
     ASSERT_EQ(a.hit, b.hit) << "ray " << k;
     ASSERT_EQ(a.hit, m.hit) << "ray " << k;
@@ -224,7 +230,8 @@ TEST(CastScan, FlatGroundReturnsLieOnTheGroundThroughTheSensorModel) {
   // descends at sin(10°)·cos β per metre, so it meets the ground within 8.3 m only for
   // |β| < acos(h / (8.3·sin 10°)) ≈ 74°.
   const double h = 0.0975 + 0.30 + 0.06 * std::cos(deg2rad(10));
-  const int want = 2 * static_cast<int>(std::floor(rad2deg(std::acos(h / (8.3 * std::sin(deg2rad(10))))))) + 1;
+  const int want =
+      2 * static_cast<int>(std::floor(rad2deg(std::acos(h / (8.3 * std::sin(deg2rad(10))))))) + 1;
   EXPECT_EQ(echoes, want);
   const double l0 = h / std::sin(deg2rad(10));
   EXPECT_NEAR(s.range_m[90], l0, 1e-6);
@@ -247,7 +254,6 @@ TEST(CastScan, SkewedScanInterpolatesThePoseAcrossTheBeams) {
   EXPECT_NEAR(beam_point(last, mount, s.range_m[2], 0.0).z(), 0.0, 1e-6);
   EXPECT_GT(s.range_m[0], s.range_m[2]);  // nose down brings the ground closer
 }
-
 
 // --- the optimised walk against the former one -----------------------------------------
 
@@ -275,10 +281,10 @@ bool walk_grid(const RayXY& ray, double size, int nc, int nr, double ta, double 
   const double inv = 1.0 / size;
   int i = std::clamp(static_cast<int>(std::floor((ray.ox + tm * ray.dx) * inv)), 0, nc - 1);
   int j = std::clamp(static_cast<int>(std::floor((ray.oy + tm * ray.dy) * inv)), 0, nr - 1);
-  double tmx = ray.sx > 0 ? ((i + 1) * size - ray.ox) * ray.idx
-                          : (ray.sx < 0 ? (i * size - ray.ox) * ray.idx : kInf);
-  double tmy = ray.sy > 0 ? ((j + 1) * size - ray.oy) * ray.idy
-                          : (ray.sy < 0 ? (j * size - ray.oy) * ray.idy : kInf);
+  double tmx =
+      ray.sx > 0 ? ((i + 1) * size - ray.ox) * ray.idx : (ray.sx < 0 ? (i * size - ray.ox) * ray.idx : kInf);
+  double tmy =
+      ray.sy > 0 ? ((j + 1) * size - ray.oy) * ray.idy : (ray.sy < 0 ? (j * size - ray.oy) * ray.idy : kInf);
   const double tdx = ray.sx != 0 ? size * std::abs(ray.idx) : kInf;
   const double tdy = ray.sy != 0 ? size * std::abs(ray.idy) : kInf;
   double t = ta;
@@ -318,9 +324,8 @@ double first_root(double a, double b, double c, double len) {
   return -1.0;
 }
 
-
-RayHit cast_ray_former(const HeightField& field, const std::vector<float>& material, const Eigen::Vector3d& origin,
-                const Eigen::Vector3d& direction, double max_range_m) {
+RayHit cast_ray_former(const HeightField& field, const std::vector<float>& material,
+                       const Eigen::Vector3d& origin, const Eigen::Vector3d& direction, double max_range_m) {
   RayHit out;
   const double norm = direction.norm();
   if (!(norm > 0.0) || !std::isfinite(norm)) {
@@ -429,7 +434,6 @@ RayHit cast_ray_former(const HeightField& field, const std::vector<float>& mater
   return out;
 }
 
-
 }  // namespace former
 
 TEST(CastRay, OptimisedWalkGivesBitIdenticalHitsToTheFormerWalk) {
@@ -459,10 +463,13 @@ TEST(CastRay, OptimisedWalkGivesBitIdenticalHitsToTheFormerWalk) {
       const double az = 2 * kPi * u(gen);
       double el;
       switch (k % 8) {
-        case 0: el = -1e-4 * u(gen); break;               // grazing
-        case 1: el = 0.3 * u(gen); break;                 // ascending
-        case 2: el = -kPi / 2; break;                     // vertical
-        case 3: el = -0.02 - 0.1 * u(gen); o.z() = 0.01 + 0.03 * u(gen); break;  // low
+        case 0: el = -1e-4 * u(gen); break;  // grazing
+        case 1: el = 0.3 * u(gen); break;    // ascending
+        case 2: el = -kPi / 2; break;        // vertical
+        case 3:
+          el = -0.02 - 0.1 * u(gen);
+          o.z() = 0.01 + 0.03 * u(gen);
+          break;  // low
         default: el = -(0.05 + 0.8 * u(gen));
       }
       Eigen::Vector3d d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));

@@ -272,7 +272,8 @@ TEST(Route, ARampsSidesAreObstaclesAndItsFootIsNot) {
     r.reset(5.5, -3.0);
     r.update(map, at(0.0, 0.0), 0.0, ClearZone{});
     auto world = [&](double u, double v) {  // ramp frame → navigation frame
-      return Eigen::Vector2d(2.0 + std::cos(yaw) * u - std::sin(yaw) * v, std::sin(yaw) * u + std::cos(yaw) * v);
+      return Eigen::Vector2d(2.0 + std::cos(yaw) * u - std::sin(yaw) * v,
+                             std::sin(yaw) * u + std::cos(yaw) * v);
     };
     // Beside the ramp's side faces, half-way up: obstacles or closed.
     for (double v : {-0.6, 0.6}) {
@@ -318,9 +319,8 @@ TEST(Route, AThreeCentimetreStepIsAnObstacle) {
 TEST(Route, TheTargetIsAPointReachedInAStraightLine) {
   TerrainMap map(map_params());
   // A wall 1 m high at x ∈ [0.5, 4), y ∈ [0.3, 1.5): the goal lies behind it.
-  fill(map, -2.0, 6.0, -3.0, 4.0, [](double x, double y) {
-    return (x >= 0.5 && x < 4.0 && y >= 0.3 && y < 1.5) ? 1.0 : 0.0;
-  });
+  fill(map, -2.0, 6.0, -3.0, 4.0,
+       [](double x, double y) { return (x >= 0.5 && x < 4.0 && y >= 0.3 && y < 1.5) ? 1.0 : 0.0; });
   RoutePlanner r = planner();
   r.reset(2.0, 3.0);
   const Pose robot = at(0.7, -0.4, kPi / 2);  // 0.7 m below the wall, near its left end

@@ -34,8 +34,8 @@ Eigen::VectorXd floor_scan(const Pose& pose, double floor_z) {
 
 ScanMask all_valid(Eigen::Index n) { return ScanMask::Constant(n, true); }
 
-Eigen::VectorXi segment(const Eigen::VectorXd& r, const ScanMask& valid,
-                        const SegmenterParams& p, int* count = nullptr) {
+Eigen::VectorXi segment(const Eigen::VectorXd& r, const ScanMask& valid, const SegmenterParams& p,
+                        int* count = nullptr) {
   Eigen::VectorXi labels(r.size());
   const int c = segment_scan(r, valid, p, labels);
   if (count) *count = c;
@@ -131,8 +131,7 @@ TEST(ScanSegmenter, ExactFlatFloorSeenByTheTiltedScannerIsOneSegment) {
   for (const Pose& pose : {Pose{}, Pose{0, 0, 0, deg2rad(2), deg2rad(3), 0}}) {
     const Eigen::VectorXd r = floor_scan(pose, floor_z);
     int count = -1;
-    EXPECT_EQ(segment(r, all_valid(151), SegmenterParams{}, &count),
-              Eigen::VectorXi::Zero(151));
+    EXPECT_EQ(segment(r, all_valid(151), SegmenterParams{}, &count), Eigen::VectorXi::Zero(151));
     EXPECT_EQ(count, 1);
   }
 }
@@ -148,8 +147,7 @@ TEST(ScanSegmenter, FlatFloorWithHalfSigmaNoiseStaysOneSegment) {
     Eigen::VectorXd r = exact;
     for (Eigen::Index k = 0; k < r.size(); ++k) r[k] += noise(rng);
     int count = -1;
-    EXPECT_EQ(segment(r, all_valid(151), SegmenterParams{}, &count),
-              Eigen::VectorXi::Zero(151))
+    EXPECT_EQ(segment(r, all_valid(151), SegmenterParams{}, &count), Eigen::VectorXi::Zero(151))
         << "scan " << scan;
     EXPECT_EQ(count, 1);
   }

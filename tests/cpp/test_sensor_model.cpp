@@ -45,8 +45,7 @@ TEST(SensorModel, NoseDownPitchBringsTheGroundHitCloser) {
   pitched.pitch = deg2rad(5);  // nose down: the beam now looks down at 15°
   const double sa = std::sin(deg2rad(15));
   // Receiver height with the body pitched: Ry(5°)·(m, 0, g+h) + Ry(15°)(b, 0, p).
-  const double z0 = -std::sin(deg2rad(5)) * 0.15 + std::cos(deg2rad(5)) * 0.30 +
-                    std::cos(deg2rad(15)) * 0.06;
+  const double z0 = -std::sin(deg2rad(5)) * 0.15 + std::cos(deg2rad(5)) * 0.30 + std::cos(deg2rad(15)) * 0.06;
   const double l = z0 / sa;
   EXPECT_NEAR(beam_point(pitched, mt, l, 0.0).z(), 0.0, 1e-12);
 }
@@ -72,11 +71,18 @@ TEST(SensorModel, HeightPartialsMatchCentralDifferences) {
   const HeightPartials d = height_partials(pose, mt, l, beta);
   auto z = [&](Pose p, double range) { return beam_point(p, mt, range, beta).z(); };
   Pose a = pose, b = pose;
-  a.roll += h; b.roll -= h;
+  a.roll += h;
+  b.roll -= h;
   EXPECT_NEAR(d.dz_droll, (z(a, l) - z(b, l)) / (2 * h), 1e-7);
-  a = pose; b = pose; a.pitch += h; b.pitch -= h;
+  a = pose;
+  b = pose;
+  a.pitch += h;
+  b.pitch -= h;
   EXPECT_NEAR(d.dz_dpitch, (z(a, l) - z(b, l)) / (2 * h), 1e-7);
-  a = pose; b = pose; a.yaw += h; b.yaw -= h;
+  a = pose;
+  b = pose;
+  a.yaw += h;
+  b.yaw -= h;
   EXPECT_NEAR(d.dz_dyaw, (z(a, l) - z(b, l)) / (2 * h), 1e-9);
   EXPECT_NEAR(d.dz_drange, (z(pose, l + h) - z(pose, l - h)) / (2 * h), 1e-7);
 }

@@ -258,9 +258,9 @@ TEST(ClimbGuard, BlocksTheHeadingsTooSteepOnTheRobotsPlaneForThatStepOnly) {
   pose.pitch = deg2rad(-15.0);
   SteeringCommand c = st.step(free_histogram(), pose, 10, 0, 0.1);
   EXPECT_GT(c.climb_guard_sectors, 0);
-  for (int k : {0, 1, 5, 70, 71, 66}) EXPECT_TRUE(c.blocked_sectors[k]) << k;   // 0° … ±30°
-  for (int k : {9, 62, 18, 54, 36}) EXPECT_FALSE(c.blocked_sectors[k]) << k;    // 45°, 90°, down
-  EXPECT_EQ(c.v_mps, 0.0);  // its own direction is blocked
+  for (int k : {0, 1, 5, 70, 71, 66}) EXPECT_TRUE(c.blocked_sectors[k]) << k;  // 0° … ±30°
+  for (int k : {9, 62, 18, 54, 36}) EXPECT_FALSE(c.blocked_sectors[k]) << k;   // 45°, 90°, down
+  EXPECT_EQ(c.v_mps, 0.0);                                                     // its own direction is blocked
   const double h = std::abs(angle_diff(c.heading_rad, 0.0));
   EXPECT_GT(h, deg2rad(30.0));  // it turns away from the fall line
   c = st.step(free_histogram(), at(0, 0, 0), 10, 0, 0.1);
@@ -306,7 +306,8 @@ TEST(Steering, LimitsAreNeverExceeded) {
   Pose pose;
   for (int i = 0; i < 4000; ++i) {
     Eigen::VectorXd h(72);
-    for (int k = 0; k < 72; ++k) h[k] = u(rng) < 0.3 ? 3.0 * p.threshold_high * u(rng) : 0.2 * p.threshold_low * u(rng);
+    for (int k = 0; k < 72; ++k)
+      h[k] = u(rng) < 0.3 ? 3.0 * p.threshold_high * u(rng) : 0.2 * p.threshold_low * u(rng);
     if (i % 97 == 0) h.setConstant(1e7);
     const double dt = 0.02 + 0.2 * u(rng);
     pose.yaw += (u(rng) - 0.5) * 0.5;
@@ -377,7 +378,8 @@ TEST(DefaultThresholds, ATwelveCentimetreCurbWithinTwoMetresBlocksTheWayToIt) {
   const SteeringParams p;
   for (double d : {1.0, 1.5, 2.0}) {
     const Eigen::VectorXd h = histogram_of([d](double x, double) { return x > d ? 0.12 : 0.0; });
-    for (int k : {0, 1, 2, 70, 71}) EXPECT_GT(h[k], 2.0 * p.threshold_high) << "curb at " << d << " m, sector " << k;
+    for (int k : {0, 1, 2, 70, 71})
+      EXPECT_GT(h[k], 2.0 * p.threshold_high) << "curb at " << d << " m, sector " << k;
     EXPECT_LT(h[36], p.threshold_low);  // behind the robot: flat
   }
 }
@@ -393,10 +395,10 @@ TEST(DefaultThresholds, AFifteenDegreeRampBlocksStraightUpButNotFortyFiveDegrees
   EXPECT_LT(h[27], p.threshold_low);  // 135°
   // 40° and 50° off the fall line are free too (the legs of Fig. 8 may use either), while
   // 20° off it — a 14.1° grade, beyond the P3-DX's 14° — is blocked.
-  EXPECT_LT(h[8], p.threshold_low);   // 40°: 50° off the fall line
-  EXPECT_LT(h[10], p.threshold_low);  // 50°: 40° off
-  EXPECT_GT(h[14], p.threshold_high); // 70°: 20° off
-  EXPECT_GT(h[22], p.threshold_high); // 110°
+  EXPECT_LT(h[8], p.threshold_low);    // 40°: 50° off the fall line
+  EXPECT_LT(h[10], p.threshold_low);   // 50°: 40° off
+  EXPECT_GT(h[14], p.threshold_high);  // 70°: 20° off
+  EXPECT_GT(h[22], p.threshold_high);  // 110°
 }
 
 TEST(DefaultThresholds, TheSpeedFallsToZeroAtAWindowFullOfTheRobotsGradeLimit) {

@@ -16,7 +16,7 @@ using namespace ptinav;
 
 namespace {
 
-constexpr double kAxleHeight = 0.0975;  // P3-DX wheel radius (195 mm wheels), docs/conventions.md
+constexpr double kAxleHeight = 0.0975;    // P3-DX wheel radius (195 mm wheels), docs/conventions.md
 constexpr double kGround = -kAxleHeight;  // flat ground in n for a robot standing at z = 0
 
 // Bearings β_i = (i − 90)° for i = first … last (docs/conventions.md).
@@ -183,8 +183,7 @@ TEST(TerrainMap, BoundOfAPureForwardStepIsStepTimesTanAlphaPlusTheRangeTerm) {
   after.x = 0.05;
   const double beta = 0.3;
   // Level pose: ∂z/∂l = −sin α cos β; ∂z/∂φ, ∂z/∂θ multiply zero angle changes.
-  const double expected = 0.05 * std::tan(mt.tilt_rad) +
-                          std::sin(mt.tilt_rad) * std::cos(beta) * 0.032;
+  const double expected = 0.05 * std::tan(mt.tilt_rad) + std::sin(mt.tilt_rad) * std::cos(beta) * 0.032;
   EXPECT_NEAR(motion_continuity_bound(after, before, mt, 2.0, beta, 0.032), expected, 1e-15);
 }
 
@@ -201,8 +200,7 @@ TEST(TerrainMap, BoundOfAGeneralPoseChangeSumsEveryTermOfEq12) {
   const HeightPartials hp = height_partials(after, mt, l, beta);
   const double expected = std::abs(ds_lat * std::tan(after.roll)) +
                           std::abs(ds_fwd * std::tan(after.pitch + mt.tilt_rad)) + 0.01 +
-                          std::abs(hp.dz_dyaw * deg2rad(3)) +
-                          std::abs(hp.dz_dpitch * deg2rad(1)) +
+                          std::abs(hp.dz_dyaw * deg2rad(3)) + std::abs(hp.dz_dpitch * deg2rad(1)) +
                           std::abs(hp.dz_droll * deg2rad(2)) + std::abs(hp.dz_drange) * 0.032;
   EXPECT_NEAR(motion_continuity_bound(after, before, mt, l, beta, 0.032), expected, 1e-12);
   // A roll change across ±180° counts as the short way round: 2° here, not 358°.
@@ -212,9 +210,8 @@ TEST(TerrainMap, BoundOfAGeneralPoseChangeSumsEveryTermOfEq12) {
   const HeightPartials hp2 = height_partials(a2, mt, l, beta);
   const Eigen::Matrix3d r2 = rotation_nb(a2);
   const double expected2 = std::abs(r2.col(1).dot(d) * std::tan(a2.roll)) +
-                           std::abs(r2.col(0).dot(d) * std::tan(a2.pitch + mt.tilt_rad)) +
-                           0.01 + std::abs(hp2.dz_dpitch * deg2rad(1)) +
-                           std::abs(hp2.dz_droll * deg2rad(2)) +
+                           std::abs(r2.col(0).dot(d) * std::tan(a2.pitch + mt.tilt_rad)) + 0.01 +
+                           std::abs(hp2.dz_dpitch * deg2rad(1)) + std::abs(hp2.dz_droll * deg2rad(2)) +
                            std::abs(hp2.dz_drange) * 0.032;
   EXPECT_NEAR(motion_continuity_bound(a2, b2, mt, l, beta, 0.032), expected2, 1e-12);
 }
@@ -262,10 +259,8 @@ TEST(TerrainMap, MaskedAndInvalidReturnsAreCountedAndNotRegistered) {
   EXPECT_EQ(map.tile_count(), 0u);
   Pose bad;
   bad.yaw = std::nan("");
-  EXPECT_THROW(map.register_scan(bad, Pose{}, mt, ranges, bearings, keep),
-               std::invalid_argument);
-  EXPECT_THROW(map.register_scan(Pose{}, Pose{}, mt, ranges, bearings_deg(0, 1)),
-               std::invalid_argument);
+  EXPECT_THROW(map.register_scan(bad, Pose{}, mt, ranges, bearings, keep), std::invalid_argument);
+  EXPECT_THROW(map.register_scan(Pose{}, Pose{}, mt, ranges, bearings_deg(0, 1)), std::invalid_argument);
 }
 
 // --- storage ------------------------------------------------------------------------
@@ -373,8 +368,8 @@ TEST(TerrainMap, FilterRemovesAnIsolatedLowCertaintySpike) {
       if (i != 0 || j != 0) fill(map, i, i, j, j, 0.0, 10);
     }
   }
-  EXPECT_EQ(map.filter_cells({}), 0);  // no candidates, nothing happens
-  map.register_point(0.04, 0.04, 0.06, 0.0);  // 6 cm above all: 3 + 12 ≤ 30
+  EXPECT_EQ(map.filter_cells({}), 0);                 // no candidates, nothing happens
+  map.register_point(0.04, 0.04, 0.06, 0.0);          // 6 cm above all: 3 + 12 ≤ 30
   EXPECT_EQ(map.filter_cells({CellIndex{1, 1}}), 1);  // found as a neighbour of a candidate
   EXPECT_EQ(map.certainty_at(0, 0), 0);
   EXPECT_EQ(map.elevation_at(0, 0), 0.0);
@@ -425,7 +420,8 @@ TEST(TerrainMap, FilterKeepsAFreshCurbEdgeAndASmallBox) {
   fill(map, -3, 3, 0, 0, 0.12, 1);
   fill(map, -3, 3, 1, 1, 0.12, 1);
   std::vector<CellIndex> all;
-  for (int i = -3; i <= 3; ++i) for (int j = -3; j <= 1; ++j) all.push_back({i, j});
+  for (int i = -3; i <= 3; ++i)
+    for (int j = -3; j <= 1; ++j) all.push_back({i, j});
   EXPECT_EQ(map.filter_cells(all), 0);
   // A 3 × 3-cell box 30 cm tall, seen once, on well-seen ground: its corners have three
   // box neighbours, its middle eight.
@@ -437,7 +433,8 @@ TEST(TerrainMap, FilterKeepsAFreshCurbEdgeAndASmallBox) {
     }
   }
   all.clear();
-  for (int i = -4; i <= 4; ++i) for (int j = -4; j <= 4; ++j) all.push_back({i, j});
+  for (int i = -4; i <= 4; ++i)
+    for (int j = -4; j <= 4; ++j) all.push_back({i, j});
   EXPECT_EQ(box2.filter_cells(all), 0);
   EXPECT_EQ(box2.seen_cell_count(), 81u);
 }

@@ -22,7 +22,8 @@ GridD ramp(int rows, int cols, double slope_rad, double gamma_rad, double offset
   GridD e(rows, cols);
   for (int r = 0; r < rows; ++r) {
     for (int c = 0; c < cols; ++c) {
-      e(r, c) = offset + std::tan(slope_rad) * (c * kCell * std::cos(gamma_rad) + r * kCell * std::sin(gamma_rad));
+      e(r, c) =
+          offset + std::tan(slope_rad) * (c * kCell * std::cos(gamma_rad) + r * kCell * std::sin(gamma_rad));
     }
   }
   return e;
@@ -57,7 +58,8 @@ Points3 patch_points(const GridD& e, const GridU8& s, int r, int c, int L) {
 TEST(FitPlane, ExactTiltedPlaneHasItsNormalAndNoResidual) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u(-2.0, 2.0);
-  for (const auto& [a, b] : {std::pair{0.0, 0.0}, std::pair{0.3, -0.1}, std::pair{2.0, 1.5}, std::pair{-4.0, 0.2}}) {
+  for (const auto& [a, b] :
+       {std::pair{0.0, 0.0}, std::pair{0.3, -0.1}, std::pair{2.0, 1.5}, std::pair{-4.0, 0.2}}) {
     Points3 p(40, 3);
     for (int i = 0; i < 40; ++i) {
       const double x = u(rng), y = u(rng);
@@ -174,8 +176,8 @@ TEST(Traversability, RoughnessTermUsesMillimetresAndTheSeenCount) {
   TraversabilityParams p;
   GridD out(n, n);
   traversability(e, seen, kCell, 0.3, p, out);
-  const double expected = p.f1 * slope_deg(fit.normal, std::cos(0.3), std::sin(0.3), false) +
-                          p.f2 * fit.residual_m2 * 1e6 / 81.0;
+  const double expected =
+      p.f1 * slope_deg(fit.normal, std::cos(0.3), std::sin(0.3), false) + p.f2 * fit.residual_m2 * 1e6 / 81.0;
   EXPECT_NEAR(out(4, 4), expected, 1e-9 * expected);
   // By hand: 41 cells at +d and 40 at −d, mean d/81, σ = 81·d² − d²/81, σ/N ≈ d² = 16 mm².
   EXPECT_NEAR(fit.residual_m2 * 1e6 / 81.0, 16.0, 0.01);

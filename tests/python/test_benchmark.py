@@ -17,9 +17,20 @@ import numpy as np
 import pytest
 
 from ptinav import cli
-from ptinav.benchmark import (ROW_COLUMNS, TIMING_COLUMNS, aggregate, make_tasks, plan_benchmark, run_benchmark,
-                              run_seed_for, summarize, verdict_of, world_seeds, write_report)
-from ptinav.benchmark import sample_worlds
+from ptinav.benchmark import (
+    ROW_COLUMNS,
+    TIMING_COLUMNS,
+    aggregate,
+    make_tasks,
+    plan_benchmark,
+    run_benchmark,
+    run_seed_for,
+    sample_worlds,
+    summarize,
+    verdict_of,
+    world_seeds,
+    write_report,
+)
 from ptinav.benchmark.report import is_failure, percent_floor, rerun_command
 from ptinav.benchmark.runner import scaled_scenario
 from ptinav.sim import load_scenario
@@ -54,9 +65,10 @@ def pool_run():
 
 # -- seeds -------------------------------------------------------------------------------
 
+
 def test_world_seeds_are_deterministic_and_do_not_depend_on_n():
     assert world_seeds(0, 5) == world_seeds(0, 5)
-    assert world_seeds(0, 3) == world_seeds(0, 50)[:3]          # child i depends on (root, i) only
+    assert world_seeds(0, 3) == world_seeds(0, 50)[:3]  # child i depends on (root, i) only
     assert world_seeds(1, 3) != world_seeds(0, 3)
     assert len(set(world_seeds(0, 200))) == 200
     assert all(0 <= s < 2**32 for s in world_seeds(7, 20))
@@ -77,6 +89,7 @@ def test_tasks_round_robin_over_families_and_share_the_run_seed_between_ti_modes
 
 # -- execution ---------------------------------------------------------------------------
 
+
 def test_rows_are_well_formed(serial_run):
     rows = serial_run.rows
     assert [(r["index"], r["family"], r["ti"]) for r in rows] == [(0, "curb", "polar"), (1, "flat", "polar")]
@@ -89,7 +102,7 @@ def test_rows_are_well_formed(serial_run):
         world = sample_worlds.make_world(task.family, task.world_seed)
         assert traj.dtype == np.float32 and traj.shape[1] == 2 and len(traj) > 10
         np.testing.assert_allclose(traj[0], world.scenario.start.xy, atol=1e-6)
-        assert np.ptp(traj, axis=0).max() > 0.1                  # the robot moved
+        assert np.ptp(traj, axis=0).max() > 0.1  # the robot moved
     for scn, task in zip(serial_run.scenarios, serial_run.tasks):
         assert scn == scaled_scenario(sample_worlds.make_world(task.family, task.world_seed).scenario, 0.5)
 
@@ -101,8 +114,10 @@ def test_the_pool_gives_the_serial_rows(serial_run, pool_run):
 
 def test_dask_cluster_gives_the_pool_rows(pool_run):
     import distributed  # the 'test' extra installs it: this test runs, never skips
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
+
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
         run = run_benchmark(2, dask=cluster.scheduler_address, **SMALL)
     assert run.execution["mode"] == "dask"
     _same_run(run, pool_run)
@@ -134,13 +149,22 @@ def test_a_world_that_fails_to_build_or_run_is_an_error_row(tmp_path):
 
 # -- outputs -----------------------------------------------------------------------------
 
+
 def test_outputs_are_written_and_well_formed(serial_run, tmp_path):
     rows = [dict(r) for r in serial_run.rows]
     # A collision where the simulator names the point: drawn in the gallery, its world saved.
-    rows[0].update(outcome="collided", event="t = 7.0 s: collided: the body touches the terrain at (2.50, 2.00)")
-    summary = write_report(rows, serial_run.trajectories, tmp_path, make_world=serial_run.tasks[0].make_world,
-                           meta={"command": "ptinav benchmark --n 2", "root_seed": 11}, time_scale=0.5,
-                           source=SAMPLE)
+    rows[0].update(
+        outcome="collided", event="t = 7.0 s: collided: the body touches the terrain at (2.50, 2.00)"
+    )
+    summary = write_report(
+        rows,
+        serial_run.trajectories,
+        tmp_path,
+        make_world=serial_run.tasks[0].make_world,
+        meta={"command": "ptinav benchmark --n 2", "root_seed": 11},
+        time_scale=0.5,
+        source=SAMPLE,
+    )
     with open(tmp_path / "results.csv", newline="") as fh:
         reader = csv.DictReader(fh)
         assert tuple(reader.fieldnames) == ROW_COLUMNS
@@ -150,8 +174,22 @@ def test_outputs_are_written_and_well_formed(serial_run, tmp_path):
     assert int(csv_rows[1]["world_seed"]) == rows[1]["world_seed"]
 
     on_disk = json.loads((tmp_path / "summary.json").read_text())
-    for key in ("command", "root_seed", "worlds", "runs", "ti_modes", "families", "sim_s", "cpu_s",
-                "sim_per_cpu", "criteria", "totals", "by_family", "verdict", "failures"):
+    for key in (
+        "command",
+        "root_seed",
+        "worlds",
+        "runs",
+        "ti_modes",
+        "families",
+        "sim_s",
+        "cpu_s",
+        "sim_per_cpu",
+        "criteria",
+        "totals",
+        "by_family",
+        "verdict",
+        "failures",
+    ):
         assert key in on_disk, key
     assert on_disk["totals"]["polar"]["unsafe"]["collided"] == 1
     assert on_disk["by_family"]["flat"]["polar"]["n"] == on_disk["by_family"]["curb"]["polar"]["n"] == 1
@@ -170,13 +208,19 @@ def test_outputs_are_written_and_well_formed(serial_run, tmp_path):
 
     table = (tmp_path / "table.md").read_text().splitlines()
     assert table[0].startswith("| family | worlds | reachable | reached / reachable (polar)")
-    assert table[1].startswith("|---|") and len(table) == 2 + 2 + 1     # header, 2 families, total
+    assert table[1].startswith("|---|") and len(table) == 2 + 2 + 1  # header, 2 families, total
     assert (tmp_path / "rates.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_a_saved_world_time_scale_included_is_what_ran(serial_run, tmp_path):
-    write_report(serial_run.rows, serial_run.trajectories, tmp_path, make_world=serial_run.tasks[0].make_world,
-                 save_worlds="all", time_scale=0.5)
+    write_report(
+        serial_run.rows,
+        serial_run.trajectories,
+        tmp_path,
+        make_world=serial_run.tasks[0].make_world,
+        save_worlds="all",
+        time_scale=0.5,
+    )
     for row in serial_run.rows:
         scn = load_scenario(tmp_path / "worlds" / f"{row['family']}-{row['world_seed']}.toml")
         world = sample_worlds.make_world(row["family"], row["world_seed"])
@@ -186,14 +230,31 @@ def test_a_saved_world_time_scale_included_is_what_ran(serial_run, tmp_path):
 
 # -- verdict -----------------------------------------------------------------------------
 
+
 def _rows(reached=0, gave_up=0, collided=0, unreachable_safe=0, unreachable_reached=0, errors=0, ti="polar"):
     out = []
 
     def add(outcome, reachable, event=""):
-        out.append({"index": len(out), "family": "f", "world_seed": len(out), "run_seed": 0, "ti": ti,
-                    "reachable": reachable, "outcome": outcome, "event": event, "time_s": 10.0, "wall_s": 1.0,
-                    "cpu_s": 0.5, "final_distance_m": 0.1, "path_length_m": 3.0, "max_roll_deg": 1.0,
-                    "max_pitch_deg": 1.0, "notes": ""})
+        out.append(
+            {
+                "index": len(out),
+                "family": "f",
+                "world_seed": len(out),
+                "run_seed": 0,
+                "ti": ti,
+                "reachable": reachable,
+                "outcome": outcome,
+                "event": event,
+                "time_s": 10.0,
+                "wall_s": 1.0,
+                "cpu_s": 0.5,
+                "final_distance_m": 0.1,
+                "path_length_m": 3.0,
+                "max_roll_deg": 1.0,
+                "max_pitch_deg": 1.0,
+                "notes": "",
+            }
+        )
 
     for _ in range(reached):
         add("reached", True)
@@ -210,14 +271,17 @@ def _rows(reached=0, gave_up=0, collided=0, unreachable_safe=0, unreachable_reac
     return out
 
 
-@pytest.mark.parametrize("counts, passed, reason", [
-    (dict(reached=95, gave_up=5, unreachable_safe=6), True, None),
-    (dict(reached=100, unreachable_safe=3), True, None),
-    (dict(reached=99, collided=1, unreachable_safe=3), False, "1 unsafe (1 collided)"),
-    (dict(reached=94, gave_up=6, unreachable_safe=3), False, "94.0 % of the reachable worlds reached"),
-    (dict(reached=99, errors=1), False, "1 error"),
-    (dict(reached=10, unreachable_safe=2, unreachable_reached=1), False, "contradicts the label"),
-])
+@pytest.mark.parametrize(
+    "counts, passed, reason",
+    [
+        (dict(reached=95, gave_up=5, unreachable_safe=6), True, None),
+        (dict(reached=100, unreachable_safe=3), True, None),
+        (dict(reached=99, collided=1, unreachable_safe=3), False, "1 unsafe (1 collided)"),
+        (dict(reached=94, gave_up=6, unreachable_safe=3), False, "94.0 % of the reachable worlds reached"),
+        (dict(reached=99, errors=1), False, "1 error"),
+        (dict(reached=10, unreachable_safe=2, unreachable_reached=1), False, "contradicts the label"),
+    ],
+)
 def test_verdict(counts, passed, reason):
     agg = aggregate(_rows(**counts))
     ok, reasons = verdict_of(agg)
@@ -231,11 +295,18 @@ def test_verdict(counts, passed, reason):
 
 def test_verdict_counts_and_line():
     agg = aggregate(_rows(reached=946, gave_up=4, unreachable_safe=50))
-    assert (agg["reachable"], agg["reached_reachable"], agg["unreachable_safe"], agg["unsafe_total"]) == (950, 946, 50, 0)
+    assert (agg["reachable"], agg["reached_reachable"], agg["unreachable_safe"], agg["unsafe_total"]) == (
+        950,
+        946,
+        50,
+        0,
+    )
     assert agg["reached_rate"] == pytest.approx(946 / 950)
     line = summarize(_rows(reached=946, gave_up=4, unreachable_safe=50))["verdict"]["line"]
-    assert line == ("benchmark: 1000 worlds, polar: 0 unsafe, 946/950 reachable reached (99.5 %), "
-                    "50/50 unreachable stopped safely — PASS")
+    assert line == (
+        "benchmark: 1000 worlds, polar: 0 unsafe, 946/950 reachable reached (99.5 %), "
+        "50/50 unreachable stopped safely — PASS"
+    )
     assert percent_floor(0.94996) == "94.9 %" and percent_floor(1.0) == "100.0 %"
     # An unreachable world reached is not unsafe: it is reported by itself.
     agg = aggregate(_rows(reached=5, unreachable_reached=1))
@@ -243,7 +314,9 @@ def test_verdict_counts_and_line():
 
 
 def test_polar_decides_when_both_ran():
-    rows = _rows(reached=10, unreachable_safe=2) + _rows(reached=5, collided=5, unreachable_safe=2, ti="conventional")
+    rows = _rows(reached=10, unreachable_safe=2) + _rows(
+        reached=5, collided=5, unreachable_safe=2, ti="conventional"
+    )
     s = summarize(rows)
     assert s["verdict"]["judged_ti"] == "polar" and s["verdict"]["pass"] is True
     assert s["verdict"]["by_ti"]["conventional"]["pass"] is False
@@ -253,25 +326,29 @@ def test_polar_decides_when_both_ran():
 
 # -- the command line --------------------------------------------------------------------
 
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["--n", "0"], "--n"),
-    (["--jobs", "0"], "--jobs"),
-    (["--families", "flat,nowhere"], "unknown family 'nowhere'"),
-    (["--ti", "pti"], "--ti"),
-    (["--save-worlds", "some"], "--save-worlds"),
-    (["--time-scale", "0"], "--time-scale"),
-    (["--dask", "localhost:8786"], "tcp://HOST:PORT"),
-    (["--dask", "tcp://127.0.0.1:1", "--jobs", "2"], "exclude each other"),
-    (["--source", "ptinav.no_such_module"], "cannot be imported"),
-    (["--world", "nowhere", "3"], "unknown family"),
-    (["--config", "/nonexistent/robot.toml"], "robot.toml"),
-])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--n", "0"], "--n"),
+        (["--jobs", "0"], "--jobs"),
+        (["--families", "flat,nowhere"], "unknown family 'nowhere'"),
+        (["--ti", "pti"], "--ti"),
+        (["--save-worlds", "some"], "--save-worlds"),
+        (["--time-scale", "0"], "--time-scale"),
+        (["--dask", "localhost:8786"], "tcp://HOST:PORT"),
+        (["--dask", "tcp://127.0.0.1:1", "--jobs", "2"], "exclude each other"),
+        (["--source", "ptinav.no_such_module"], "cannot be imported"),
+        (["--world", "nowhere", "3"], "unknown family"),
+        (["--config", "/nonexistent/robot.toml"], "robot.toml"),
+    ],
+)
 def test_usage_errors_are_one_line_and_exit_2(args, needle, capsys, tmp_path):
     argv = ["benchmark", "--source", SAMPLE, "--n", "2", "--out", str(tmp_path / "out")]
     code = cli.main(argv + args)
@@ -284,12 +361,13 @@ def test_usage_errors_are_one_line_and_exit_2(args, needle, capsys, tmp_path):
 def test_a_config_reaches_every_task_and_the_rerun_commands(capsys, tmp_path):
     cfg = tmp_path / "robot.toml"
     cfg.write_text("[clearance]\nenabled = true\n\n[search]\nenabled = true\nstall_s = 7.5\n")
-    tasks = plan_benchmark(2, families=["flat"], source=SAMPLE,
-                                  params=cli._navigation_params(cfg))
+    tasks = plan_benchmark(2, families=["flat"], source=SAMPLE, params=cli._navigation_params(cfg))
     assert all(t.params.clearance.enabled and t.params.search.stall_s == 7.5 for t in tasks)
     bad = tmp_path / "bad.toml"
     bad.write_text("[clearance]\nmin_free_m = 9.0\n")
-    code = cli.main(["benchmark", "--source", SAMPLE, "--n", "1", "--config", str(bad), "--out", str(tmp_path / "o")])
+    code = cli.main(
+        ["benchmark", "--source", SAMPLE, "--n", "1", "--config", str(bad), "--out", str(tmp_path / "o")]
+    )
     err = capsys.readouterr().err.strip()
     assert code == 2 and "\n" not in err and "min_free_m" in err, err
     row = {"run_seed": 5, "ti": "polar", "family": "flat", "world_seed": 3}
@@ -297,16 +375,48 @@ def test_a_config_reaches_every_task_and_the_rerun_commands(capsys, tmp_path):
 
 
 def test_a_scheduler_that_does_not_answer_is_a_usage_error(capsys, tmp_path):
-    code = cli.main(["benchmark", "--source", SAMPLE, "--n", "1", "--dask", f"tcp://127.0.0.1:{_free_port()}",
-                     "--dask-timeout", "1", "--out", str(tmp_path)])
+    code = cli.main(
+        [
+            "benchmark",
+            "--source",
+            SAMPLE,
+            "--n",
+            "1",
+            "--dask",
+            f"tcp://127.0.0.1:{_free_port()}",
+            "--dask-timeout",
+            "1",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     err = capsys.readouterr().err.strip()
     assert code == 2 and "\n" not in err and "no Dask scheduler answered" in err, err
 
 
 def test_cli_runs_writes_and_its_rows_rerun_with_ptinav_sim(serial_run, capsys, tmp_path):
     out = tmp_path / "bench"
-    code = cli.main(["benchmark", "--n", "2", "--root-seed", "11", "--families", "curb,flat", "--jobs", "1",
-                     "--time-scale", "0.5", "--source", SAMPLE, "--save-worlds", "all", "--out", str(out)])
+    code = cli.main(
+        [
+            "benchmark",
+            "--n",
+            "2",
+            "--root-seed",
+            "11",
+            "--families",
+            "curb,flat",
+            "--jobs",
+            "1",
+            "--time-scale",
+            "0.5",
+            "--source",
+            SAMPLE,
+            "--save-worlds",
+            "all",
+            "--out",
+            str(out),
+        ]
+    )
     stdout = capsys.readouterr().out.strip().splitlines()
     summary = json.loads((out / "summary.json").read_text())
     assert code == (0 if summary["verdict"]["pass"] else 1)
@@ -314,13 +424,25 @@ def test_cli_runs_writes_and_its_rows_rerun_with_ptinav_sim(serial_run, capsys, 
     assert summary["command"].startswith("ptinav benchmark --n 2 --root-seed 11 --families curb,flat")
     with open(out / "results.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
-    assert [(int(r["world_seed"]), r["outcome"]) for r in rows] == \
-        [(r["world_seed"], r["outcome"]) for r in serial_run.rows]
+    assert [(int(r["world_seed"]), r["outcome"]) for r in rows] == [
+        (r["world_seed"], r["outcome"]) for r in serial_run.rows
+    ]
     # Re-run row 1 the way docs/benchmark.md says: its world file, its run seed, its TI.
     row = rows[1]
     world = out / "worlds" / f"{row['family']}-{row['world_seed']}.toml"
-    cli.main(["sim", str(world), "--seed", row["run_seed"], "--ti", row["ti"], "--no-plots",
-              "--out", str(tmp_path / "rerun")])
+    cli.main(
+        [
+            "sim",
+            str(world),
+            "--seed",
+            row["run_seed"],
+            "--ti",
+            row["ti"],
+            "--no-plots",
+            "--out",
+            str(tmp_path / "rerun"),
+        ]
+    )
     capsys.readouterr()
     metrics = json.loads((tmp_path / "rerun" / "metrics.json").read_text())
     for key in ("time_s", "final_distance_m", "path_length_m", "max_roll_deg", "max_pitch_deg"):

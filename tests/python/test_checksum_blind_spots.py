@@ -13,13 +13,11 @@ import numpy as np
 from ptinav.devices.gyro import CrossbowVG700
 from ptinav.devices.lms200 import LMS200
 from ptinav.devices.p3dx import P3DX, VelocityLimits
-from ptinav.protocols import arcos
-from ptinav.protocols import lms200 as lms
-from ptinav.protocols import vg700 as vg
+from ptinav.protocols import arcos, lms200 as lms, vg700 as vg
 from ptinav.protocols.arcos import Packet
 
-
 # --- LMS 200: CRC blind spot (bit k of byte i with bit k+d of byte i+d) ---------------------
+
 
 def test_the_lms_crc_misses_bit_k_of_byte_i_with_bit_k_plus_d_of_byte_i_plus_d():
     rng = random.Random(7)
@@ -120,9 +118,11 @@ def test_a_thin_object_that_really_appears_costs_one_scan_not_all_that_follow():
 
 # --- VG700M: 8-bit sum blind spot (two bit-7 flips) ---------------------------------------
 
+
 def gyro_packet(rates_counts, timer):
-    return vg.build_packet(vg.VgPacket("scaled", tuple(int(v) for v in rates_counts), (0, 0, 4096),
-                                       2000, timer & 0xFFFF))
+    return vg.build_packet(
+        vg.VgPacket("scaled", tuple(int(v) for v in rates_counts), (0, 0, 4096), 2000, timer & 0xFFFF)
+    )
 
 
 def test_gyro_spikes_hidden_from_the_checksum_are_rejected_and_the_heading_holds():
@@ -164,8 +164,10 @@ def test_gyro_spikes_hidden_from_the_checksum_are_rejected_and_the_heading_holds
     truth = float(np.sum(true_dps[1:] * dt))
     bad = vg.rate_dps([vg.parse_packet(bytes(frames[i]), "scaled").rates[2] for i in flipped], rr)
     unchecked_err = np.abs(bad - true_dps[flipped]) * dt  # what each would have added [°]
-    print(f"heading error {abs(heading - truth):.3f}°, unchecked {unchecked_err.min():.2f}° "
-          f"to {unchecked_err.max():.2f}° per corrupted sample")
+    print(
+        f"heading error {abs(heading - truth):.3f}°, unchecked {unchecked_err.min():.2f}° "
+        f"to {unchecked_err.max():.2f}° per corrupted sample"
+    )
     assert abs(heading - truth) < 0.1
     assert unchecked_err.min() > 1.0
 
@@ -177,6 +179,7 @@ def test_a_real_fast_change_of_rate_costs_one_gyro_sample():
 
 
 # --- P3-DX: ARCOS 16-bit sum blind spot ------------------------------------------------------
+
 
 def test_encoder_jumps_hidden_from_the_checksum_are_rejected_and_the_distance_holds():
     params = arcos.P3DXParams()
@@ -212,15 +215,23 @@ def test_encoder_jumps_hidden_from_the_checksum_are_rejected_and_the_distance_ho
     assert abs(travel - truth) < 1e-3  # nothing lost: increments span the dropped packet
     assert max(max(abs(r.d_left_m), abs(r.d_right_m)) for r in readings) < 0.11
     # unchecked, each of them would have been a 0.256 m jump on both wheels
-    jumps = [abs(arcos.parse_encoder_packet(bytes(payloads[i]))[0]
-                 - arcos.parse_encoder_packet(bytes(payloads[i - 1]))[0]) / k for i in cases]
+    jumps = [
+        abs(
+            arcos.parse_encoder_packet(bytes(payloads[i]))[0]
+            - arcos.parse_encoder_packet(bytes(payloads[i - 1]))[0]
+        )
+        / k
+        for i in cases
+    ]
     assert min(jumps) > 0.2
 
 
 def test_a_real_encoder_counter_reset_costs_one_packet():
     check = arcos.EncoderPlausibility(arcos.P3DXParams())
-    refs = [check.check(c, c, 0.1 * i) for i, c in enumerate([1000, 2000, 3000, 500_000_000,
-                                                               500_001_000, 500_002_000])]
+    refs = [
+        check.check(c, c, 0.1 * i)
+        for i, c in enumerate([1000, 2000, 3000, 500_000_000, 500_001_000, 500_002_000])
+    ]
     assert refs[3] is None and check.rejected == 1
     assert refs[4] == (500_000_000, 500_000_000)  # counting goes on from the new origin
     assert refs[5] == (500_001_000, 500_001_000)

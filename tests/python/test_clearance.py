@@ -13,9 +13,17 @@ from ptinav.sim.terrain import generate_urban_scenario
 SAFE = ClearanceParams(enabled=True, require_seen_under_body=True)
 
 
-@pytest.mark.parametrize("field, value", [("lookahead_m", -1.0), ("min_free_m", 5.0), ("max_slope_deg", 95.0),
-                                          ("max_roughness_mm2", math.nan), ("enabled", 1),
-                                          ("start_clear_length_m", 1e9)])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("lookahead_m", -1.0),
+        ("min_free_m", 5.0),
+        ("max_slope_deg", 95.0),
+        ("max_roughness_mm2", math.nan),
+        ("enabled", 1),
+        ("start_clear_length_m", 1e9),
+    ],
+)
 def test_impossible_parameters_name_their_field(field, value):
     with pytest.raises(ValueError, match=field):
         ClearanceParams(**{field: value})
@@ -24,7 +32,9 @@ def test_impossible_parameters_name_their_field(field, value):
 def test_a_corridor_too_long_for_the_window_is_named():
     with pytest.raises(ValueError, match="clearance.lookahead_m"):
         NavigationCycle(NavigationParams(clearance=ClearanceParams(enabled=True, lookahead_m=2.5)))
-    NavigationCycle(NavigationParams(clearance=ClearanceParams(enabled=False, lookahead_m=2.5)))  # off: unused
+    NavigationCycle(
+        NavigationParams(clearance=ClearanceParams(enabled=False, lookahead_m=2.5))
+    )  # off: unused
 
 
 def test_each_cycle_reports_the_corridor_of_every_sector():
@@ -33,10 +43,17 @@ def test_each_cycle_reports_the_corridor_of_every_sector():
     cycle.reset(Pose(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), 0.0, (5.0, 0.0))
     k, beams = params.scans_per_cycle, params.scan.beams
     times = np.arange(1, k + 1) * 13.3e-3
-    ranges = np.full((k, beams), 8.0)          # nothing hits the ground: no map at all
-    command, diag = cycle.run(times, ranges, np.zeros((k, beams)), np.zeros((k, beams), dtype=bool),
-                              gyro_t=times, gyro_rates=np.zeros((k, 3)),
-                              encoder_t=times, encoder_lr=np.zeros((k, 2)))
+    ranges = np.full((k, beams), 8.0)  # nothing hits the ground: no map at all
+    command, diag = cycle.run(
+        times,
+        ranges,
+        np.zeros((k, beams)),
+        np.zeros((k, beams), dtype=bool),
+        gyro_t=times,
+        gyro_rates=np.zeros((k, 3)),
+        encoder_t=times,
+        encoder_lr=np.zeros((k, 2)),
+    )
     c = diag.clearance
     assert c["free_m"].shape == c["blocked"].shape == c["reason"].shape == (params.histogram.sectors,)
     # Unseen everywhere but in the start's blind zone ahead: only the sectors straight ahead are free.

@@ -5,8 +5,7 @@ import dataclasses
 import math
 
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from ptinav.cli import main
 from ptinav.config import SECTIONS, Config, ConfigError, config_from_dict, config_from_toml, load_config
@@ -37,8 +36,9 @@ def test_every_algorithm_parameter_has_a_key():
     tables = _tables_of(NavigationParams(), {"navigation": NavigationParams()})
     for name, group in tables.items():
         keys = set(SECTIONS[name].model_fields)
-        scalars = {f.name for f in dataclasses.fields(group)
-                   if not dataclasses.is_dataclass(getattr(group, f.name))}
+        scalars = {
+            f.name for f in dataclasses.fields(group) if not dataclasses.is_dataclass(getattr(group, f.name))
+        }
         assert keys == scalars, name
 
 
@@ -76,12 +76,21 @@ finite = st.floats(min_value=1e-6, max_value=1e6, allow_nan=False, allow_infinit
 
 
 @settings(max_examples=40, deadline=None)
-@given(v=st.floats(1e-6, 2.2), a=st.floats(1e-6, 20.0), tol=finite, cell=st.floats(0.01, 0.5),
-       tilt=st.floats(0.01, 1.5))
+@given(
+    v=st.floats(1e-6, 2.2),
+    a=st.floats(1e-6, 20.0),
+    tol=finite,
+    cell=st.floats(0.01, 0.5),
+    tilt=st.floats(0.01, 1.5),
+)
 def test_any_valid_values_round_trip_exactly(v, a, tol, cell, tilt):
-    cfg = Config().replace(limits={"max_speed_mps": v, "max_accel_mps2": a},
-                           steering={"goal_tolerance_m": tol}, map={"cell_size_m": cell},
-                           mount={"tilt_rad": tilt}, lms={"port": "/dev/ttyUSB7"})
+    cfg = Config().replace(
+        limits={"max_speed_mps": v, "max_accel_mps2": a},
+        steering={"goal_tolerance_m": tol},
+        map={"cell_size_m": cell},
+        mount={"tilt_rad": tilt},
+        lms={"port": "/dev/ttyUSB7"},
+    )
     back = config_from_toml(cfg.to_toml())
     assert back == cfg
     assert back.robot_limits().max_speed_mps == v  # bit for bit
@@ -89,19 +98,22 @@ def test_any_valid_values_round_trip_exactly(v, a, tol, cell, tilt):
 
 
 def test_keys_left_out_keep_their_defaults():
-    cfg = config_from_toml("[robot]\nport = \"socket://127.0.0.1:8101\"\n")
+    cfg = config_from_toml('[robot]\nport = "socket://127.0.0.1:8101"\n')
     assert cfg.robot.port == "socket://127.0.0.1:8101"
     assert cfg.robot.baud == 115200
     assert cfg.lms.baud == 500000
     assert cfg.gyro.baud == 38400
 
 
-@pytest.mark.parametrize("text, message", [
-    ("[steering]\nmax_speedd = 1.0\n", "robot.toml: steering.max_speedd: unknown key"),
-    ("[bogus]\nx = 1\n", "robot.toml: bogus: unknown table"),
-    ("top = 1\n", "robot.toml: top: unknown table"),
-    ("[lms]\nspeed = 9600\n", "robot.toml: lms.speed: unknown key"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("[steering]\nmax_speedd = 1.0\n", "robot.toml: steering.max_speedd: unknown key"),
+        ("[bogus]\nx = 1\n", "robot.toml: bogus: unknown table"),
+        ("top = 1\n", "robot.toml: top: unknown table"),
+        ("[lms]\nspeed = 9600\n", "robot.toml: lms.speed: unknown key"),
+    ],
+)
 def test_unknown_keys_are_errors_naming_the_key(text, message):
     with pytest.raises(ConfigError) as err:
         config_from_toml(text, "robot.toml")
@@ -109,32 +121,35 @@ def test_unknown_keys_are_errors_naming_the_key(text, message):
     assert "\n" not in str(err.value)
 
 
-@pytest.mark.parametrize("text, key", [
-    ("[steering]\nmax_speed_mps = -1.0\n", "steering.max_speed_mps"),
-    ("[steering]\nmax_speed_mps = 0\n", "steering.max_speed_mps"),
-    ("[limits]\nmax_speed_mps = 0.0\n", "limits.max_speed_mps"),
-    ("[limits]\nmax_turn_rate_radps = nan\n", "limits.max_turn_rate_radps"),
-    ("[limits]\nmax_accel_mps2 = true\n", "limits.max_accel_mps2"),
-    ("[watchdog]\nscan_timeout_s = -0.2\n", "watchdog.scan_timeout_s"),
-    ("[map]\ntile_size_cells = 3\n", "map.tile_size_cells"),
-    ("[map]\ntile_size_cells = 2.5\n", "map.tile_size_cells"),
-    ("[map]\ncell_size_m = \"8 cm\"\n", "map.cell_size_m"),
-    ("[navigation]\nscans_per_cycle = 0\n", "navigation.scans_per_cycle"),
-    ("[navigation]\nti_mode = \"sideways\"\n", "navigation.ti_mode"),
-    ("[traversability]\nf1 = -3.7\n", "traversability.f1"),
-    ("[lms]\nbaud = 115200\n", "lms.baud"),
-    ("[gyro]\nbaud = 9600\n", "gyro.baud"),
-    ("[lms]\nport = 3\n", "lms.port"),
-    ("[robot]\nticks_per_m = 0\n", "robot.ticks_per_m"),
-    ("[histogram]\nsectors = 36\n", "steering.sectors"),
-    ("[scan]\nangular_step_rad = 0.00872664626\n", "scan.angular_step_rad"),
-    ("[scan]\nscan_period_s = -0.01\n", "scan.scan_period_s"),
-    ("[scan]\nscan_period_s = nan\n", "scan.scan_period_s"),
-    ("[scan]\nscan_period_s = 0.02\n", "scan.scan_period_s"),
-    ("[loop]\nnominal_scan_rate_hz = 75.0\n", "loop.nominal_scan_rate_hz"),
-    ("[steering]\nthreshold_low = 1e9\n", "steering.threshold_high"),
-    ("steering = 3\n", "steering"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("[steering]\nmax_speed_mps = -1.0\n", "steering.max_speed_mps"),
+        ("[steering]\nmax_speed_mps = 0\n", "steering.max_speed_mps"),
+        ("[limits]\nmax_speed_mps = 0.0\n", "limits.max_speed_mps"),
+        ("[limits]\nmax_turn_rate_radps = nan\n", "limits.max_turn_rate_radps"),
+        ("[limits]\nmax_accel_mps2 = true\n", "limits.max_accel_mps2"),
+        ("[watchdog]\nscan_timeout_s = -0.2\n", "watchdog.scan_timeout_s"),
+        ("[map]\ntile_size_cells = 3\n", "map.tile_size_cells"),
+        ("[map]\ntile_size_cells = 2.5\n", "map.tile_size_cells"),
+        ('[map]\ncell_size_m = "8 cm"\n', "map.cell_size_m"),
+        ("[navigation]\nscans_per_cycle = 0\n", "navigation.scans_per_cycle"),
+        ('[navigation]\nti_mode = "sideways"\n', "navigation.ti_mode"),
+        ("[traversability]\nf1 = -3.7\n", "traversability.f1"),
+        ("[lms]\nbaud = 115200\n", "lms.baud"),
+        ("[gyro]\nbaud = 9600\n", "gyro.baud"),
+        ("[lms]\nport = 3\n", "lms.port"),
+        ("[robot]\nticks_per_m = 0\n", "robot.ticks_per_m"),
+        ("[histogram]\nsectors = 36\n", "steering.sectors"),
+        ("[scan]\nangular_step_rad = 0.00872664626\n", "scan.angular_step_rad"),
+        ("[scan]\nscan_period_s = -0.01\n", "scan.scan_period_s"),
+        ("[scan]\nscan_period_s = nan\n", "scan.scan_period_s"),
+        ("[scan]\nscan_period_s = 0.02\n", "scan.scan_period_s"),
+        ("[loop]\nnominal_scan_rate_hz = 75.0\n", "loop.nominal_scan_rate_hz"),
+        ("[steering]\nthreshold_low = 1e9\n", "steering.threshold_high"),
+        ("steering = 3\n", "steering"),
+    ],
+)
 def test_bad_values_are_errors_naming_the_key(text, key):
     with pytest.raises(ConfigError) as err:
         config_from_toml(text, "robot.toml")
@@ -168,13 +183,24 @@ def test_cli_run_needs_a_goal(capsys):
 
 
 @settings(max_examples=60, deadline=None)
-@given(v_max=st.floats(0.05, 2.0), w_max=st.floats(0.05, 3.0), a=st.floats(0.05, 3.0),
-       alpha=st.floats(0.05, 6.0),
-       requests=st.lists(st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(0.0, 0.5)),
-                         min_size=1, max_size=30))
+@given(
+    v_max=st.floats(0.05, 2.0),
+    w_max=st.floats(0.05, 3.0),
+    a=st.floats(0.05, 3.0),
+    alpha=st.floats(0.05, 6.0),
+    requests=st.lists(
+        st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(0.0, 0.5)), min_size=1, max_size=30
+    ),
+)
 def test_configured_limits_bound_every_command(v_max, w_max, a, alpha, requests):
-    cfg = Config().replace(limits={"max_speed_mps": v_max, "max_turn_rate_radps": w_max,
-                                   "max_accel_mps2": a, "max_turn_accel_radps2": alpha})
+    cfg = Config().replace(
+        limits={
+            "max_speed_mps": v_max,
+            "max_turn_rate_radps": w_max,
+            "max_accel_mps2": a,
+            "max_turn_accel_radps2": alpha,
+        }
+    )
     lim = cfg.robot_limits()
     limiter = CommandLimiter(lim, max_dt_s=0.1)
     t, prev = 0.0, (0.0, 0.0)

@@ -10,9 +10,19 @@ import time
 import numpy as np
 import pytest
 
-from ptinav.core import (NavigationCycle, NavigationParams, Pose, PoseEstimator, TerrainMap,
-                         fit_plane, height_partials, roll_pitch_on_plane, scan_to_points, slope_deg,
-                         traversability)
+from ptinav.core import (
+    NavigationCycle,
+    NavigationParams,
+    Pose,
+    PoseEstimator,
+    TerrainMap,
+    fit_plane,
+    height_partials,
+    roll_pitch_on_plane,
+    scan_to_points,
+    slope_deg,
+    traversability,
+)
 
 UP = np.array([0.0, 0.0, 1.0])
 
@@ -46,14 +56,18 @@ def test_a_plane_through_points_beyond_the_valid_range_is_refused_not_degenerate
     assert np.allclose(np.abs(n), UP) and res < 1e-6
 
 
-@pytest.mark.parametrize("make", [
-    lambda: np.array(["1.0", "2.0"]),
-    lambda: np.array([True, False]),
-    lambda: np.array([1 + 2j, 3 + 0j]),
-    lambda: np.array(["2026-01-01", "2026-01-02"], dtype="datetime64[D]"),
-    lambda: np.array([1, 2], dtype="timedelta64[s]"),
-    lambda: np.array([object(), object()], dtype=object),
-], ids=["str", "bool", "complex", "datetime64", "timedelta64", "object"])
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: np.array(["1.0", "2.0"]),
+        lambda: np.array([True, False]),
+        lambda: np.array([1 + 2j, 3 + 0j]),
+        lambda: np.array(["2026-01-01", "2026-01-02"], dtype="datetime64[D]"),
+        lambda: np.array([1, 2], dtype="timedelta64[s]"),
+        lambda: np.array([object(), object()], dtype=object),
+    ],
+    ids=["str", "bool", "complex", "datetime64", "timedelta64", "object"],
+)
 def test_arrays_that_are_not_numbers_are_refused(make):
     with pytest.raises(ValueError, match="ranges: expected numbers"):
         scan_to_points(make(), [0.0, 0.1])
@@ -89,7 +103,7 @@ def test_a_window_beyond_its_bound_is_refused_before_anything_is_allocated():
     with pytest.raises(ValueError, match="size: must be in 1 … 2047"):
         m.extract_window(0, 0, 65535)  # asked for 43 GB
     with pytest.raises(ValueError, match="center_i"):
-        m.extract_window(2 ** 70, 0, 5)
+        m.extract_window(2**70, 0, 5)
     assert time.perf_counter() - t0 < 5.0  # generous: nothing was built
     h, seen = m.extract_window(0, 0, 2047)
     assert h.shape == (2047, 2047) and not seen.any()

@@ -9,7 +9,6 @@ import pytest
 import serial
 
 from ptinav.devices import errors
-from ptinav.protocols import lms200 as lms
 from ptinav.devices.gyro import CrossbowVG700
 from ptinav.devices.lms200 import LMS200
 from ptinav.devices.p3dx import P3DX, VelocityLimits
@@ -17,6 +16,7 @@ from ptinav.emulators.gyro import VG700Emulator
 from ptinav.emulators.lms200 import LMS200Emulator
 from ptinav.emulators.p3dx import P3DXEmulator, P3DXState
 from ptinav.emulators.pty import DeviceEmulator, FaultConfig, PtyLink
+from ptinav.protocols import lms200 as lms
 
 N = 181
 RANGES = np.linspace(0.5, 7.5, N)
@@ -246,8 +246,12 @@ def test_p3dx_velocity_command_moves_the_emulated_robot_and_is_clamped(emulators
 
 def test_p3dx_emergency_stop_zeroes_the_command_and_says_so_and_driving_resumes(emulators):
     calls, estops = [], []
-    emu = emulators(P3DXEmulator, lambda v, w: calls.append((v, w)), P3DXState,
-                    on_estop=lambda: estops.append(list(calls)))
+    emu = emulators(
+        P3DXEmulator,
+        lambda v, w: calls.append((v, w)),
+        P3DXState,
+        on_estop=lambda: estops.append(list(calls)),
+    )
     with P3DX(emu.port, LIMITS, pulse_period_s=0.2) as d:
         d.set_velocity(0.3, 0.2)
         assert wait_until(lambda: calls and calls[-1][0] == pytest.approx(0.3))
@@ -370,6 +374,7 @@ def test_p3dx_silent_port_is_a_device_timeout_and_missing_address_port_not_found
 
 def test_p3dx_emulator_restarts_the_handshake_on_an_out_of_sequence_sync(emulators):
     from ptinav.protocols import arcos as ar
+
     emu = emulators(P3DXEmulator)
     with serial.Serial(emu.port, 115200, timeout=0.3) as s:
         s.write(ar.command(ar.SYNC1))

@@ -12,8 +12,23 @@ ROOT = Path(__file__).resolve().parents[2]
 #: What a citation may point into, besides the paper and the manuals.
 SOURCE_DIRS = ("python", "cpp", "include", "docs", "tests", "scripts", ".ci", "bench")
 SOURCE_FILES = ("README.md", "CMakeLists.txt", "pyproject.toml", ".clang-format")
-TEXT_SUFFIXES = {".py", ".hpp", ".cpp", ".h", ".md", ".toml", ".txt", ".cmake", ".sh", ".yml",
-                 ".yaml", ".cfg", ".ini", ".json", ".in"}
+TEXT_SUFFIXES = {
+    ".py",
+    ".hpp",
+    ".cpp",
+    ".h",
+    ".md",
+    ".toml",
+    ".txt",
+    ".cmake",
+    ".sh",
+    ".yml",
+    ".yaml",
+    ".cfg",
+    ".ini",
+    ".json",
+    ".in",
+}
 SKIP_PARTS = {"__pycache__", ".pytest_cache", "build", ".venv"}
 
 #: A specification document that is not part of the repository, cited by name, or a
@@ -65,8 +80,9 @@ def test_no_document_outside_the_repository_is_cited():
         for n, line in enumerate(read(path).splitlines(), 1):
             if OUTSIDE_DOCUMENT.search(line):
                 hits.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
-    assert not hits, ("cite the paper, a manual or a docs/ page (docs/conventions.md) instead:\n"
-                      + "\n".join(hits))
+    assert not hits, "cite the paper, a manual or a docs/ page (docs/conventions.md) instead:\n" + "\n".join(
+        hits
+    )
 
 
 @pytest.mark.parametrize("directory", ["python", "cpp", "include", "docs"])
@@ -74,9 +90,13 @@ def test_the_letters_of_that_citation_appear_nowhere_in_the_core_directories(dir
     # The plain substring, case-sensitive, as a reviewer would grep for it: an identifier
     # that merely contains it would hide a citation from that grep.
     letters = "SP" + "EC"
-    hits = [f"{p.relative_to(ROOT)}:{n}" for p in source_files()
-            if p.relative_to(ROOT).parts[0] == directory
-            for n, line in enumerate(read(p).splitlines(), 1) if letters in line]
+    hits = [
+        f"{p.relative_to(ROOT)}:{n}"
+        for p in source_files()
+        if p.relative_to(ROOT).parts[0] == directory
+        for n, line in enumerate(read(p).splitlines(), 1)
+        if letters in line
+    ]
     assert not hits, hits
 
 
@@ -120,6 +140,15 @@ def test_every_cited_docs_section_exists():
 
 def test_conventions_page_states_what_the_code_relies_on():
     text = read(ROOT / "docs" / "conventions.md")
-    for needed in ("REP-103", "Rz(ψ)·Ry(θ)·Rx(φ)", "[0, 2π)", "nose down", "β_i = (i − 90)°",
-                   "13.3 ms", "Rows go with +y", "Eq. 15", "Where the paper is silent"):
+    for needed in (
+        "REP-103",
+        "Rz(ψ)·Ry(θ)·Rx(φ)",
+        "[0, 2π)",
+        "nose down",
+        "β_i = (i − 90)°",
+        "13.3 ms",
+        "Rows go with +y",
+        "Eq. 15",
+        "Where the paper is silent",
+    ):
         assert needed in text, needed

@@ -13,9 +13,8 @@ import numpy as np
 import pytest
 
 from ptinav import p3dx_geometry as geometry
-from ptinav.protocols import arcos as ar
-from ptinav.protocols import lms200 as lms
 from ptinav.emulators.p3dx import P3DXEmulator
+from ptinav.protocols import arcos as ar, lms200 as lms
 from ptinav.sim.robot import P3dxModel, P3dxParams
 from ptinav.sim.terrain import Terrain
 
@@ -44,8 +43,13 @@ def made():
 
 def connect(emu, now=0.0):
     """SYNC0, SYNC1, SYNC2, OPEN and ENABLE 1, as a client does; returns the SIP-free output."""
-    for pkt in (ar.command(ar.SYNC0), ar.command(ar.SYNC1), ar.command(ar.SYNC2),
-                ar.command(ar.OPEN), ar.command_int(ar.ENABLE, 1)):
+    for pkt in (
+        ar.command(ar.SYNC0),
+        ar.command(ar.SYNC1),
+        ar.command(ar.SYNC2),
+        ar.command(ar.OPEN),
+        ar.command_int(ar.ENABLE, 1),
+    ):
         emu.on_bytes(pkt, now)
     return sent(emu)
 
@@ -91,7 +95,7 @@ def test_world_sips_give_rotvel_equal_to_the_turn_rate_and_wheel_speeds_that_agr
     assert payload[7:11] == bytes.fromhex("a3ff 5d00")  # L VEL −93, R VEL +93 (i16 LE)
     n_sonar = payload[19]
     rotvel_at = 20 + 3 * n_sonar + 5 + 2 + 1  # after sonar, 5 I/O bytes, BATTERYX10, CHARGESTATE
-    assert payload[rotvel_at:rotvel_at + 2] == bytes.fromhex("2c01")  # ROTVEL 300
+    assert payload[rotvel_at : rotvel_at + 2] == bytes.fromhex("2c01")  # ROTVEL 300
     sip = ar.parse_sip(payload)
     from_wheels = (sip.v_right_mps - sip.v_left_mps) * 1000.0 / 2.0 * 0.0056
     assert math.degrees(from_wheels) == pytest.approx(30.0, abs=0.33)
@@ -106,19 +110,28 @@ def test_emulator_rotvel_follows_the_state_turn_rate_and_the_heading(made):
     sent(emu)
     emu.on_tick(1.0)  # the SIP due at t = 1 s
     out = sent(emu)
-    sip = ar.parse_sip(out[3:3 + out[2] - 2])
+    sip = ar.parse_sip(out[3 : 3 + out[2] - 2])
     assert sip.rot_vel_radps == pytest.approx(math.radians(30.0))
     assert sip.theta_rad == pytest.approx(math.radians(30.0), abs=0.0016)  # one angle unit
-    assert math.degrees((sip.v_right_mps - sip.v_left_mps) / geometry.KINEMATIC_TRACK_M) == \
-        pytest.approx(30.0, abs=0.33)
+    assert math.degrees((sip.v_right_mps - sip.v_left_mps) / geometry.KINEMATIC_TRACK_M) == pytest.approx(
+        30.0, abs=0.33
+    )
 
 
 # --- P3-DX: CONFIG → CONFIGpac -----------------------------------------------------------
 def test_config_command_is_answered_with_a_configpac_byte_for_byte(made):
     """ARIA sends CONFIG (18) with argument 1 after SYNC2 and waits up to 1 s for 0x20."""
-    emu = made(P3DXEmulator, name="ptinav", robot_type="Pioneer", subtype="p3dx-sh",
-               serial_number="EMULATED", max_v_mps=1.2, max_omega_radps=math.radians(300.0),
-               accel_mps2=0.3, rot_accel_radps2=math.radians(100.0))
+    emu = made(
+        P3DXEmulator,
+        name="ptinav",
+        robot_type="Pioneer",
+        subtype="p3dx-sh",
+        serial_number="EMULATED",
+        max_v_mps=1.2,
+        max_omega_radps=math.radians(300.0),
+        accel_mps2=0.3,
+        rot_accel_radps2=math.radians(100.0),
+    )
     connect(emu)
     emu.on_bytes(ar.command_int(ar.SETV, 750), 0.0)  # working limits follow SETV / SETRV
     emu.on_bytes(ar.command_int(ar.SETRV, 90), 0.0)
@@ -126,12 +139,19 @@ def test_config_command_is_answered_with_a_configpac_byte_for_byte(made):
     emu.on_bytes(ar.command_int(ar.CONFIG, 1), 0.0)
     out = sent(emu)
     assert out[:2] == b"\xfa\xfb"
-    payload = out[3:3 + out[2] - 2]
-    assert ar.checksum(payload) == struct.unpack(">H", out[3 + out[2] - 2:3 + out[2]])[0]
-    head = (b"\x20" + b"Pioneer\x00" + b"p3dx-sh\x00" + b"EMULATED\x00" + b"\x00"
-            + bytes.fromhex("2c01 b004 6400 2c01 0000")  # RotVelTop 300, TransVelTop 1200,
-            #                 RotAccTop 100, TransAccTop 300, PwmMax 0
-            + b"ptinav\x00" + bytes.fromhex("64 04 00"))  # SIP 100 ms, HOSTBAUD 115200, AUX1
+    payload = out[3 : 3 + out[2] - 2]
+    assert ar.checksum(payload) == struct.unpack(">H", out[3 + out[2] - 2 : 3 + out[2]])[0]
+    head = (
+        b"\x20"
+        + b"Pioneer\x00"
+        + b"p3dx-sh\x00"
+        + b"EMULATED\x00"
+        + b"\x00"
+        + bytes.fromhex("2c01 b004 6400 2c01 0000")  # RotVelTop 300, TransVelTop 1200,
+        #                 RotAccTop 100, TransAccTop 300, PwmMax 0
+        + b"ptinav\x00"
+        + bytes.fromhex("64 04 00")
+    )  # SIP 100 ms, HOSTBAUD 115200, AUX1
     assert payload.startswith(head)
     cfg = ar.parse_config_packet(payload)
     assert (cfg.watchdog_ms, cfg.rot_vel_max, cfg.trans_vel_max) == (2000, 90, 750)
@@ -139,7 +159,7 @@ def test_config_command_is_answered_with_a_configpac_byte_for_byte(made):
     assert (cfg.ticks_mm, cfg.autobaud, cfg.firmware_version) == (128, 0, "ptinav")
     # the working limits sit after 12 more bytes of sonar, battery, watchdog and stall fields
     off = len(head) + 2 + 2 + 1 + 2 + 2 + 2 + 1 + 2 + 2 + 2 + 2
-    assert payload[off:off + 4] == bytes.fromhex("5a00 ee02")  # RotVelMax 90, TransVelMax 750
+    assert payload[off : off + 4] == bytes.fromhex("5a00 ee02")  # RotVelMax 90, TransVelMax 750
     assert ar.build_config_packet(cfg) == payload
     # without an argument (P3OM) the same packet comes back
     emu.on_bytes(ar.command(ar.CONFIG), 0.0)
@@ -149,8 +169,13 @@ def test_config_command_is_answered_with_a_configpac_byte_for_byte(made):
 def test_configpac_codec_is_exact_and_rejects_what_does_not_fit():
     short = b"\x20Pioneer\x00p3dx\x00SN1\x00\x01" + bytes.fromhex("f401")
     cfg = ar.parse_config_packet(short)  # an older ARCOS sends fewer fields
-    assert (cfg.robot_type, cfg.subtype, cfg.serial_number, cfg.four_mots, cfg.rot_vel_top) == \
-        ("Pioneer", "p3dx", "SN1", 1, 500)
+    assert (cfg.robot_type, cfg.subtype, cfg.serial_number, cfg.four_mots, cfg.rot_vel_top) == (
+        "Pioneer",
+        "p3dx",
+        "SN1",
+        1,
+        500,
+    )
     assert cfg.trans_vel_top == 0
     with pytest.raises(ar.ProtocolError):
         ar.parse_config_packet(b"\x20Pioneer")  # string without its NUL
@@ -175,8 +200,10 @@ def test_world_configpac_reports_the_simulated_robots_limits(tmp_path):
     rp = world.robot.params
     assert cfg.trans_vel_top == round(rp.max_speed_m_s * 1000)
     assert cfg.rot_vel_top == round(math.degrees(rp.max_turn_rate_rad_s))
-    assert (cfg.trans_accel, cfg.rot_accel) == (round(rp.accel_m_s2 * 1000),
-                                                 round(math.degrees(rp.turn_accel_rad_s2)))
+    assert (cfg.trans_accel, cfg.rot_accel) == (
+        round(rp.accel_m_s2 * 1000),
+        round(math.degrees(rp.turn_accel_rad_s2)),
+    )
     assert (cfg.robot_type, cfg.subtype) == ("Pioneer", "p3dx-sh")
 
 
@@ -188,8 +215,9 @@ N = 181
 
 def lms_reply(command: int, data: bytes, status: int = 0x10) -> bytes:
     """An LMS→host telegram written out: STX, 0x80, length, command, data, status, CRC."""
-    head = bytes((0x02, 0x80)) + struct.pack("<H", len(data) + 2) + bytes((command,)) + data \
-        + bytes((status,))
+    head = (
+        bytes((0x02, 0x80)) + struct.pack("<H", len(data) + 2) + bytes((command,)) + data + bytes((status,))
+    )
     return head + struct.pack("<H", lms.crc16(head))
 
 
@@ -198,11 +226,18 @@ def test_lms_reply_helper_reproduces_the_vendor_example():
     assert lms_reply(0xA0, b"\x00") == bytes.fromhex("02 80 03 00 a0 00 10 16 0a")
 
 
-@pytest.mark.parametrize("model, type_string, reflectivity", [
-    ("200-30106", b"LMS200;30106", False), ("291-S14", b"LMS291;S14", True),
-    ("211-S14", b"LMS211;S14", True), ("291-S05", b"LMS291;S05", False)])
+@pytest.mark.parametrize(
+    "model, type_string, reflectivity",
+    [
+        ("200-30106", b"LMS200;30106", False),
+        ("291-S14", b"LMS291;S14", True),
+        ("211-S14", b"LMS211;S14", True),
+        ("291-S05", b"LMS291;S05", False),
+    ],
+)
 def test_lms_models_answer_with_their_type_string_and_reflectivity_support(
-        made, model, type_string, reflectivity):
+    made, model, type_string, reflectivity
+):
     emu = made(LMS200Emulator, model=model)
     emu.on_bytes(lms.type_request(), 0.0)
     assert sent(emu) == b"\x06" + lms_reply(0xBA, type_string)
@@ -239,7 +274,7 @@ def test_lms_reset_acknowledges_restarts_deaf_and_sends_power_on_at_9600_baud(ma
     emu.on_bytes(lms.status_request(), 12.1)  # and it answers again, at 9600 baud
     out = sent(emu)
     assert out[:6] == b"\x06" + bytes.fromhex("02 80 9a 00 b1")
-    assert lms.LmsStatus.from_bytes(out[6:6 + 152]).baudrate == 9600
+    assert lms.LmsStatus.from_bytes(out[6 : 6 + 152]).baudrate == 9600
 
 
 def ramp_source(values):
@@ -291,8 +326,12 @@ def test_lms_subrange_0x27_and_mean_subrange_0x28(made):
     body = bytes.fromhex("03 b500 b500") + struct.pack("<HH", 1 | 0x4000, 1180)
     assert out == lms_reply(0xBF, body)
     # arguments outside the device's range are not possible (result 2)
-    for bad in (lms.request(0x20, b"\x26\x01"), lms.request(0x20, bytes.fromhex("27 0000 0500")),
-                lms.request(0x20, bytes.fromhex("27 0500 b600")), lms.request(0x20, b"\x27\x01")):
+    for bad in (
+        lms.request(0x20, b"\x26\x01"),
+        lms.request(0x20, bytes.fromhex("27 0000 0500")),
+        lms.request(0x20, bytes.fromhex("27 0500 b600")),
+        lms.request(0x20, b"\x27\x01"),
+    ):
         emu.on_bytes(bad, 0.0)
         assert sent(emu) == b"\x06" + lms_reply(0xA0, b"\x02")
 
@@ -318,12 +357,24 @@ def emulate_cli(tmp_path, *args):
     from typer.testing import CliRunner
 
     from ptinav.cli import app
-    return CliRunner().invoke(app, ["emulate", "fig7", "--duration", "0", "--tcp-port", "-1",
-                                    "--port-dir", str(tmp_path / "ports"), *args])
+
+    return CliRunner().invoke(
+        app,
+        [
+            "emulate",
+            "fig7",
+            "--duration",
+            "0",
+            "--tcp-port",
+            "-1",
+            "--port-dir",
+            str(tmp_path / "ports"),
+            *args,
+        ],
+    )
 
 
-@pytest.mark.parametrize("variant, type_string", [(None, "LMS291;S14"),
-                                                  ("200-30106", "LMS200;30106")])
+@pytest.mark.parametrize("variant, type_string", [(None, "LMS291;S14"), ("200-30106", "LMS200;30106")])
 def test_ptinav_emulate_presents_the_chosen_lms_variant(tmp_path, variant, type_string):
     res = emulate_cli(tmp_path, *(() if variant is None else ("--lms-variant", variant)))
     assert res.exit_code == 0, res.output
@@ -333,13 +384,26 @@ def test_ptinav_emulate_presents_the_chosen_lms_variant(tmp_path, variant, type_
 def test_ptinav_emulate_names_the_variants_for_an_unknown_one(tmp_path, capsys):
     from ptinav.cli import main
 
-    code = main(["emulate", "fig7", "--duration", "0", "--tcp-port", "-1",
-                 "--port-dir", str(tmp_path / "ports"), "--lms-variant", "200-S14"])
+    code = main(
+        [
+            "emulate",
+            "fig7",
+            "--duration",
+            "0",
+            "--tcp-port",
+            "-1",
+            "--port-dir",
+            str(tmp_path / "ports"),
+            "--lms-variant",
+            "200-S14",
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2
     assert err.strip().splitlines() == [
         "ptinav: error: LMS variant '200-S14': expected one of 200-30106, 211-30106, "
-        "221-30106, 291-S05, 211-S14, 221-S14, 291-S14"]
+        "221-30106, 291-S05, 211-S14, 221-S14, 291-S14"
+    ]
 
 
 def test_world_lms_variant_sets_type_string_reflectivity_and_indices(tmp_path):
@@ -347,8 +411,13 @@ def test_world_lms_variant_sets_type_string_reflectivity_and_indices(tmp_path):
     from ptinav.sim.scenario import load_scenario
 
     for variant, refl, rt in (("200-30106", False, True), ("291-S14", True, False)):
-        world = EmulatedRobot(load_scenario("fig7"), tmp_path / variant, tcp_port=None,
-                              lms_variant=variant, lms_real_time_indices=rt)
+        world = EmulatedRobot(
+            load_scenario("fig7"),
+            tmp_path / variant,
+            tcp_port=None,
+            lms_variant=variant,
+            lms_real_time_indices=rt,
+        )
         try:
             assert world.lms.type_string == LMS_MODELS[variant].type_string
             assert world.lms.supports_reflectivity is refl
@@ -359,9 +428,20 @@ def test_world_lms_variant_sets_type_string_reflectivity_and_indices(tmp_path):
 
 
 # --- the rows of the scope table that refuse or ignore -----------------------------------
-@pytest.mark.parametrize("request_payload", [
-    b"\x20\x10", b"\x20\x20", b"\x20\x23", b"\x20\x29\x01\x00\xb5\x00", b"\x20\x2a", b"\x20\x2b",
-    b"\x20\x2c", b"\x20\x2e", b"\x20\x99"])
+@pytest.mark.parametrize(
+    "request_payload",
+    [
+        b"\x20\x10",
+        b"\x20\x20",
+        b"\x20\x23",
+        b"\x20\x29\x01\x00\xb5\x00",
+        b"\x20\x2a",
+        b"\x20\x2b",
+        b"\x20\x2c",
+        b"\x20\x2e",
+        b"\x20\x99",
+    ],
+)
 def test_lms_modes_the_emulator_lacks_are_answered_not_possible(made, request_payload):
     emu = made(LMS200Emulator)
     emu.on_bytes(lms.request(request_payload[0], request_payload[1:]), 0.0)
@@ -379,20 +459,36 @@ def test_lms_commands_the_emulator_lacks_are_answered_incorrect_command(made, co
 
 def test_lms_range_reflectivity_carries_both_indices_with_real_time_indices(made):
     ranges = np.full(N, 2.0)
-    emu = made(LMS200Emulator, lambda: (ranges, np.full(N, 7)), model="291-S14", units_mm=True,
-               availability=0x02)
+    emu = made(
+        LMS200Emulator, lambda: (ranges, np.full(N, 7)), model="291-S14", units_mm=True, availability=0x02
+    )
     emu.on_bytes(lms.range_reflectivity_request(1, 2), 0.0)
     sent(emu)
     out = run_scans(emu, 1)
-    body = struct.pack("<H", N) + struct.pack("<H", 2000) * N + struct.pack("<HHH", 2, 1, 2) \
-        + b"\x07\x07" + b"\x01\x00"
+    body = (
+        struct.pack("<H", N)
+        + struct.pack("<H", 2000) * N
+        + struct.pack("<HHH", 2, 1, 2)
+        + b"\x07\x07"
+        + b"\x01\x00"
+    )
     assert out == lms_reply(0xC4, body)
 
 
-@pytest.mark.parametrize("packet", [
-    ar.command_int(8, 500), ar.command_int(9, 30), ar.command_int(12, 90), ar.command_int(13, 45),
-    ar.command_int(ar.HOSTBAUD, 2), ar.command_int(ar.SETA, 100), ar.command_int(ar.SONAR, 1),
-    ar.command_int(40, 1), ar.command_int(200, 1)])
+@pytest.mark.parametrize(
+    "packet",
+    [
+        ar.command_int(8, 500),
+        ar.command_int(9, 30),
+        ar.command_int(12, 90),
+        ar.command_int(13, 45),
+        ar.command_int(ar.HOSTBAUD, 2),
+        ar.command_int(ar.SETA, 100),
+        ar.command_int(ar.SONAR, 1),
+        ar.command_int(40, 1),
+        ar.command_int(200, 1),
+    ],
+)
 def test_arcos_commands_the_emulator_lacks_are_ignored(made, packet):
     emu = made(P3DXEmulator)
     connect(emu)
@@ -407,7 +503,7 @@ def test_configpac_of_out_of_range_settings_is_clamped_not_a_dead_emulator(made)
     connect(emu)
     emu.on_bytes(ar.command(ar.CONFIG), 0.0)
     out = sent(emu)
-    cfg = ar.parse_config_packet(out[3:3 + out[2] - 2])
+    cfg = ar.parse_config_packet(out[3 : 3 + out[2] - 2])
     assert (cfg.trans_vel_top, cfg.watchdog_ms, cfg.sip_cycle_ms) == (0xFFFF, 0xFFFF, 255)
 
 

@@ -18,10 +18,8 @@ import numpy as np
 import pytest
 
 from ptinav.sim.families import FAMILIES, BenchmarkWorld, make_world, start_precondition
-from ptinav.sim.reachability import (ReachabilityResult, SearchGrid, is_reachable, reachability,
-                                     reaches_border)
-from ptinav.sim.scenario import (Box, Goal, Limits, Ramp, Scenario, Start, World,
-                                 scenario_from_dict)
+from ptinav.sim.reachability import ReachabilityResult, SearchGrid, is_reachable, reachability, reaches_border
+from ptinav.sim.scenario import Box, Goal, Limits, Ramp, Scenario, Start, World, scenario_from_dict
 from ptinav.sim.terrain import rasterize
 
 if sys.version_info >= (3, 11):
@@ -39,9 +37,19 @@ def worlds():
 
 # --- API and determinism ----------------------------------------------------------------
 
+
 def test_families_fixed_order():
-    assert FAMILIES == ("ramp_open", "ramp_edge_curbs", "ramp_flared", "ramp_recessed", "clutter",
-                        "negative", "goal_near_edge", "steep_ramp", "unreachable")
+    assert FAMILIES == (
+        "ramp_open",
+        "ramp_edge_curbs",
+        "ramp_flared",
+        "ramp_recessed",
+        "clutter",
+        "negative",
+        "goal_near_edge",
+        "steep_ramp",
+        "unreachable",
+    )
 
 
 def test_unknown_family_names_the_choices():
@@ -74,6 +82,7 @@ def test_world_fields(worlds):
 
 
 # --- validity -----------------------------------------------------------------------------
+
 
 def test_worlds_valid(worlds):
     for (fam, seed), w in worlds.items():
@@ -116,12 +125,12 @@ def test_reaches_border_needs_an_allowed_start():
 def test_open_bundled_worlds_are_detected():
     from ptinav.sim import load_scenario
 
-    assert reaches_border(load_scenario("fig7"))      # its street runs off the raster
+    assert reaches_border(load_scenario("fig7"))  # its street runs off the raster
     assert not reaches_border(load_scenario("indoor"))  # walls all round
 
 
 def test_labels_match_is_reachable(worlds):
-    for key in list(worlds)[:: 17]:
+    for key in list(worlds)[::17]:
         w = worlds[key]
         assert is_reachable(w.scenario) == w.reachable
 
@@ -152,20 +161,35 @@ def test_ramp_families_climb_on_the_ramp(worlds, family):
         cross = np.where((p[:-1, 1] < curb_y) & (p[1:, 1] >= curb_y))[0]
         assert cross.size, s.name
         xs = p[cross, 0]
-        assert np.all((xs >= lo - 0.1) & (xs <= hi + 0.1)), f"{s.name}: crosses the curb at {xs}, ramp {lo}…{hi}"
+        assert np.all((xs >= lo - 0.1) & (xs <= hi + 0.1)), (
+            f"{s.name}: crosses the curb at {xs}, ramp {lo}…{hi}"
+        )
 
 
 # --- the label on hand-built cases ----------------------------------------------------------
 
+
 def _flat(size=(10.0, 4.0), start=(1.0, 2.0), goal=(8.0, 2.0), features=()):
     yaw = math.degrees(math.atan2(goal[1] - start[1], goal[0] - start[0]))
-    return Scenario(name="tiny", world=World(size=size, resolution=0.02), start=Start(xy=start, yaw_deg=yaw),
-                    goal=Goal(xy=goal, tolerance=0.3), limits=Limits(time_s=100.0), features=tuple(features))
+    return Scenario(
+        name="tiny",
+        world=World(size=size, resolution=0.02),
+        start=Start(xy=start, yaw_deg=yaw),
+        goal=Goal(xy=goal, tolerance=0.3),
+        limits=Limits(time_s=100.0),
+        features=tuple(features),
+    )
 
 
 def _with(s, *features):
-    return Scenario(name=s.name, world=s.world, start=s.start, goal=s.goal, limits=s.limits,
-                    features=s.features + tuple(features))
+    return Scenario(
+        name=s.name,
+        world=s.world,
+        start=s.start,
+        goal=s.goal,
+        limits=s.limits,
+        features=s.features + tuple(features),
+    )
 
 
 def test_flat_reachable():
@@ -185,7 +209,7 @@ def test_goal_behind_a_curb_without_ramp_unreachable():
 
 
 def _platform(ramp=None, h=0.12):
-    feats = [Box(center=(8.0, 2.0), size=(4.0, 4.0), height=h)]   # x ≥ 6, the whole width
+    feats = [Box(center=(8.0, 2.0), size=(4.0, 4.0), height=h)]  # x ≥ 6, the whole width
     if ramp is not None:
         feats.append(ramp)
     return _flat(goal=(8.0, 2.0), features=feats)
@@ -203,8 +227,10 @@ def test_curb_ramp_1_in_12_reachable():
 def _steep(width, slope_deg=17.0, rise=0.5):
     length = rise / math.tan(math.radians(slope_deg))
     x_top = 6.0
-    feats = [Box(center=(8.0, 3.0), size=(4.0, 6.0), height=rise),
-             Ramp(center=(x_top - length / 2, 3.0), size=(length, width), rise=rise)]
+    feats = [
+        Box(center=(8.0, 3.0), size=(4.0, 6.0), height=rise),
+        Ramp(center=(x_top - length / 2, 3.0), size=(length, width), rise=rise),
+    ]
     return _flat(size=(10.0, 6.0), start=(1.0, 3.0), goal=(8.0, 3.0), features=feats)
 
 
@@ -216,7 +242,7 @@ def test_steep_ramp_climbed_diagonally_when_wide():
     grid = SearchGrid(rasterize(s)[0], 0.02)
     i, j = grid.cell_of((5.2, 3.0))
     assert not grid.ok[0, i, j] and not grid.ok[8, i, j]
-    assert grid.ok[2, i, j]          # 45° off the fall line: 12.2° pitch and roll
+    assert grid.ok[2, i, j]  # 45° off the fall line: 12.2° pitch and roll
     # The path climbs the ramp off the fall line: it moves sideways while on it.
     on = r.path[(r.path[:, 0] > 4.5) & (r.path[:, 0] < 5.9)]
     assert np.ptp(on[:, 1]) > 0.8
@@ -274,8 +300,10 @@ def test_no_crack_where_a_ramp_meets_its_platform(worlds):
             c = int(round(f.center[0] / res))
             r0 = int(round((f.center[1] - 0.5 * f.size[0]) / res)) + 2
             r1 = min(int(round((f.center[1] + 0.5 * f.size[0] + 0.1) / res)), h.shape[0] - 1)
-            jumps = np.abs(np.diff(h[r0:r1 + 1, c]))
-            assert jumps.max() <= 0.025, f"{s.name}: a step of {jumps.max():.3f} m on the ramp at x = {f.center[0]}"
+            jumps = np.abs(np.diff(h[r0 : r1 + 1, c]))
+            assert jumps.max() <= 0.025, (
+                f"{s.name}: a step of {jumps.max():.3f} m on the ramp at x = {f.center[0]}"
+            )
             checked += 1
     assert checked >= 40
 
@@ -284,9 +312,16 @@ def test_turns_on_a_steep_ramp_bounded_by_the_turn_tilt():
     """A 17° ramp 2 m wide and 4 m long needs several diagonal legs, so turns on the ramp:
     allowed up to the 20° turn tilt, not when turns are held to the 14° grade limit."""
     s = _steep(2.0, rise=4.0 * math.tan(math.radians(17.0)))
-    s = Scenario(name=s.name, world=World(size=(14.0, 6.0), resolution=0.02), start=Start(xy=(1.0, 3.0)),
-                 goal=Goal(xy=(12.0, 3.0), tolerance=0.3), limits=s.limits,
-                 features=(Box(center=(11.0, 3.0), size=(6.0, 6.0), height=s.features[0].height),
-                           Ramp(center=(6.0, 3.0), size=(4.0, 2.0), rise=s.features[0].height)))
+    s = Scenario(
+        name=s.name,
+        world=World(size=(14.0, 6.0), resolution=0.02),
+        start=Start(xy=(1.0, 3.0)),
+        goal=Goal(xy=(12.0, 3.0), tolerance=0.3),
+        limits=s.limits,
+        features=(
+            Box(center=(11.0, 3.0), size=(6.0, 6.0), height=s.features[0].height),
+            Ramp(center=(6.0, 3.0), size=(4.0, 2.0), rise=s.features[0].height),
+        ),
+    )
     assert reachability(s).reachable
     assert not reachability(s, turn_tilt_rad=math.atan(0.25)).reachable

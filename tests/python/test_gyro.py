@@ -5,15 +5,15 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from ptinav.devices.errors import ProtocolError
 from ptinav.devices.gyro import CrossbowVG700
 from ptinav.protocols import vg700 as vg
 
-FUZZ = settings(max_examples=60, deadline=None, derandomize=True,
-                suppress_health_check=[HealthCheck.too_slow])
+FUZZ = settings(
+    max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
 
 # rates (100, -100, 0), accelerations (0, 0, 8191), temperature 1587, timer 0x1234
 SCALED_HEX = "FF 00 64 FF 9C 00 00 00 00 00 00 1F FF 06 33 12 34 9C"
@@ -77,9 +77,13 @@ def test_driver_arguments_are_validated():
 
 # --- parser -------------------------------------------------------------------------------
 counts = st.integers(-32768, 32767)
-packet_st = st.builds(lambda r, a, t, tm: vg.VgPacket("scaled", r, a, t, tm),
-                      st.tuples(counts, counts, counts), st.tuples(counts, counts, counts),
-                      st.integers(0, 4095), st.integers(0, 0xFFFF))
+packet_st = st.builds(
+    lambda r, a, t, tm: vg.VgPacket("scaled", r, a, t, tm),
+    st.tuples(counts, counts, counts),
+    st.tuples(counts, counts, counts),
+    st.integers(0, 4095),
+    st.integers(0, 0xFFFF),
+)
 no_header = st.binary(max_size=25).map(lambda b: b.replace(b"\xff", b"\x00"))
 
 
@@ -105,11 +109,16 @@ def test_an_isolated_packet_between_garbage_is_not_trusted_out_of_sync():
 
 
 @FUZZ
-@given(st.lists(st.lists(packet_st, min_size=2, max_size=4), min_size=1, max_size=4),
-       st.lists(no_header, min_size=5, max_size=5), st.lists(st.integers(0, 3000), max_size=8))
+@given(
+    st.lists(st.lists(packet_st, min_size=2, max_size=4), min_size=1, max_size=4),
+    st.lists(no_header, min_size=5, max_size=5),
+    st.lists(st.integers(0, 3000), max_size=8),
+)
 def test_runs_of_packets_between_garbage_are_all_recovered(groups, garbage, cuts):
-    stream = b"".join(g + b"".join(vg.build_packet(p) for p in grp)
-                      for g, grp in zip(garbage, groups)) + garbage[-1]
+    stream = (
+        b"".join(g + b"".join(vg.build_packet(p) for p in grp) for g, grp in zip(garbage, groups))
+        + garbage[-1]
+    )
     cuts = sorted({c % (len(stream) + 1) for c in cuts})
     chunks = [stream[a:b] for a, b in zip([0] + cuts, cuts + [len(stream)])]
     _, out = run(chunks)

@@ -20,7 +20,7 @@ import ptinav.sim.run  # noqa: F401
 import ptinav.sim.scenario  # noqa: F401
 from ptinav.cli import main
 
-BIG = 2 ** 70
+BIG = 2**70
 
 # (name, TOML text, what the message must name)
 CONFIGS = [
@@ -43,7 +43,11 @@ CONFIGS = [
     ("pool_2e70", f"[histogram]\npool_sectors = {BIG}\n", "histogram.pool_sectors"),
     ("first_beam_2e70", f"[scan]\nfirst_used_beam = {BIG}\n", "scan.first_used_beam"),
     ("beams_2e70", f"[scan]\nbeams = {BIG}\n", "scan.beams"),
-    ("rough_patch_huge", "[clearance]\nroughness_patch_half_size = 1000000\n", "clearance.roughness_patch_half_size"),
+    (
+        "rough_patch_huge",
+        "[clearance]\nroughness_patch_half_size = 1000000\n",
+        "clearance.roughness_patch_half_size",
+    ),
     ("lookahead_huge", "[clearance]\nlookahead_m = 1e308\n", "clearance.lookahead_m"),
     ("history_huge", "[pose]\nhistory_s = 1e308\n", "pose.history_s"),
     ("extrapolation_huge", "[pose]\nmax_extrapolation_s = 1e308\n", "pose.max_extrapolation_s"),
@@ -81,8 +85,8 @@ CONFIGS = [
 FILE_LEVEL = [  # (name, bytes, what the message must say)
     ("deep_nesting", ("x = " + "[" * 5000 + "]" * 5000 + "\n").encode(), "nested"),
     ("deep_tables", ("x = " + "{a = " * 5000 + "1" + "}" * 5000 + "\n").encode(), "nested"),
-    ("latin1", "# stra\xdfe\n[robot]\nport = \"/dev/ttyS0\"\n".encode("latin-1"), "UTF-8"),
-    ("bom", b"\xef\xbb\xbf[robot]\nport = \"/dev/ttyS0\"\n", "byte order mark"),
+    ("latin1", '# stra\xdfe\n[robot]\nport = "/dev/ttyS0"\n'.encode("latin-1"), "UTF-8"),
+    ("bom", b'\xef\xbb\xbf[robot]\nport = "/dev/ttyS0"\n', "byte order mark"),
     ("utf16", "[robot]\n".encode("utf-16"), "UTF-8"),
     ("not_toml", b"[robot\nport = 1\n", "not valid TOML"),
     ("too_large", b"# padding\n" * 30000, "more than the 256000"),
@@ -114,7 +118,9 @@ def test_a_hostile_robot_configuration_is_one_line_naming_the_key(tmp_path, caps
 
 
 @pytest.mark.parametrize("name, data, what", FILE_LEVEL, ids=[c[0] for c in FILE_LEVEL])
-def test_a_hostile_robot_configuration_file_is_one_line_naming_the_problem(tmp_path, capsys, name, data, what):
+def test_a_hostile_robot_configuration_file_is_one_line_naming_the_problem(
+    tmp_path, capsys, name, data, what
+):
     path = tmp_path / f"{name}.toml"
     path.write_bytes(data)
     code, err, dt = _run(["run", "--config", str(path), "--print-config"], capsys)
@@ -129,8 +135,12 @@ def test_the_hostile_configurations_are_at_least_forty():
 
 # --- scenarios ----------------------------------------------------------------------------
 
-BASE = {"world": 'size = [8.0, 5.0]\nresolution = 0.02\n', "start": 'xy = [1.0, 2.5]\n',
-        "goal": 'xy = [3.8, 2.5]\n', "limits": 'time = 40.0\n'}
+BASE = {
+    "world": "size = [8.0, 5.0]\nresolution = 0.02\n",
+    "start": "xy = [1.0, 2.5]\n",
+    "goal": "xy = [3.8, 2.5]\n",
+    "limits": "time = 40.0\n",
+}
 
 
 def scenario(**tables):
@@ -148,8 +158,11 @@ SCENARIOS = [
     ("size_one_huge", scenario(world="size = [1e308, 5.0]\n"), "world.size"),
     ("resolution_tiny", scenario(world="size = [8.0, 5.0]\nresolution = 1e-308\n"), "world.resolution"),
     ("roughness_huge", scenario(world="size = [8.0, 5.0]\nroughness = 1e300\n"), "world.roughness"),
-    ("roughness_length_huge", scenario(world="size = [8.0, 5.0]\nroughness_length = 1e308\n"),
-     "world.roughness_length"),
+    (
+        "roughness_length_huge",
+        scenario(world="size = [8.0, 5.0]\nroughness_length = 1e308\n"),
+        "world.roughness_length",
+    ),
     ("seed_2e70", scenario(world=f"size = [8.0, 5.0]\nseed = {BIG}\n"), "world.seed"),
     ("start_huge", scenario(start="xy = [1e308, 2.5]\n"), "start.xy"),
     ("start_yaw_huge", scenario(start="xy = [1.0, 2.5]\nyaw = 1e308\n"), "start.yaw"),
@@ -161,18 +174,43 @@ SCENARIOS = [
     ("box_size_huge", scenario(extra=BOX.replace("[0.5, 0.5]", "[1e308, 1e308]")), "features[0].size"),
     ("box_height_huge", scenario(extra=BOX.replace("height = 0.1", "height = 1e300")), "features[0].height"),
     ("box_yaw_huge", scenario(extra=BOX + "yaw = 1e308\n"), "features[0].yaw"),
-    ("ramp_rise_huge", scenario(extra='[[features]]\nkind = "ramp"\ncenter = [4.0, 2.0]\nsize = [1.0, 1.0]\n'
-                                      'rise = 1e300\n'), "features[0].rise"),
-    ("ramp_base_huge", scenario(extra='[[features]]\nkind = "ramp"\ncenter = [4.0, 2.0]\nsize = [1.0, 1.0]\n'
-                                      'rise = 0.1\nbase = 1e300\n'), "features[0].base"),
-    ("bumps_amplitude_huge", scenario(extra='[[features]]\nkind = "bumps"\ncenter = [4.0, 2.0]\n'
-                                            'size = [1.0, 1.0]\namplitude = 1e300\nwavelength = 0.5\n'),
-     "features[0].amplitude"),
-    ("bumps_wavelength_tiny", scenario(extra='[[features]]\nkind = "bumps"\ncenter = [4.0, 2.0]\n'
-                                             'size = [1.0, 1.0]\namplitude = 0.1\nwavelength = 1e-300\n'),
-     "features[0].wavelength"),
-    ("bumps_seed_2e70", scenario(extra='[[features]]\nkind = "bumps"\ncenter = [4.0, 2.0]\nsize = [1.0, 1.0]\n'
-                                       f'amplitude = 0.1\nwavelength = 0.5\nseed = {BIG}\n'), "features[0].seed"),
+    (
+        "ramp_rise_huge",
+        scenario(extra='[[features]]\nkind = "ramp"\ncenter = [4.0, 2.0]\nsize = [1.0, 1.0]\nrise = 1e300\n'),
+        "features[0].rise",
+    ),
+    (
+        "ramp_base_huge",
+        scenario(
+            extra='[[features]]\nkind = "ramp"\ncenter = [4.0, 2.0]\nsize = [1.0, 1.0]\n'
+            "rise = 0.1\nbase = 1e300\n"
+        ),
+        "features[0].base",
+    ),
+    (
+        "bumps_amplitude_huge",
+        scenario(
+            extra='[[features]]\nkind = "bumps"\ncenter = [4.0, 2.0]\n'
+            "size = [1.0, 1.0]\namplitude = 1e300\nwavelength = 0.5\n"
+        ),
+        "features[0].amplitude",
+    ),
+    (
+        "bumps_wavelength_tiny",
+        scenario(
+            extra='[[features]]\nkind = "bumps"\ncenter = [4.0, 2.0]\n'
+            "size = [1.0, 1.0]\namplitude = 0.1\nwavelength = 1e-300\n"
+        ),
+        "features[0].wavelength",
+    ),
+    (
+        "bumps_seed_2e70",
+        scenario(
+            extra='[[features]]\nkind = "bumps"\ncenter = [4.0, 2.0]\nsize = [1.0, 1.0]\n'
+            f"amplitude = 0.1\nwavelength = 0.5\nseed = {BIG}\n"
+        ),
+        "features[0].seed",
+    ),
     ("features_many", scenario(extra=BOX * 1001), "features"),
     ("gyro_rate_huge", scenario(extra="[robot]\ngyro_rate_hz = 1e9\n"), "robot.gyro_rate_hz"),
     ("encoder_rate_huge", scenario(extra="[robot]\nencoder_rate_hz = 1e9\n"), "robot.encoder_rate_hz"),
@@ -187,8 +225,11 @@ SCENARIOS = [
     ("divergence_huge", scenario(extra="[lidar]\ndivergence_rad = 1e308\n"), "lidar.divergence_rad"),
     ("noise_huge", scenario(extra="[lidar]\nrange_noise_std_m = 1e300\n"), "lidar.range_noise_std_m"),
     ("lidar_not_table", "lidar = 3\n" + scenario(), "lidar: must be a table"),
-    ("world_not_table", "world = 3\n" + "".join(f"[{k}]\n{v}" for k, v in BASE.items() if k != "world"),
-     "world"),
+    (
+        "world_not_table",
+        "world = 3\n" + "".join(f"[{k}]\n{v}" for k, v in BASE.items() if k != "world"),
+        "world",
+    ),
     ("features_not_array", "features = 3\n" + scenario(), "features: must be an array"),
     ("name_not_text", "name = 3\n" + scenario(), "name"),
     ("size_three", scenario(world="size = [8.0, 5.0, 1.0]\n"), "world.size"),
@@ -215,7 +256,9 @@ def test_a_hostile_scenario_is_one_line_naming_the_key(tmp_path, capsys, no_simu
 
 
 @pytest.mark.parametrize("name, data, what", FILE_LEVEL, ids=[c[0] for c in FILE_LEVEL])
-def test_a_hostile_scenario_file_is_one_line_naming_the_problem(tmp_path, capsys, no_simulation, name, data, what):
+def test_a_hostile_scenario_file_is_one_line_naming_the_problem(
+    tmp_path, capsys, no_simulation, name, data, what
+):
     path = tmp_path / f"{name}.toml"
     path.write_bytes(data)
     code, err, dt = _run(["sim", str(path), "--out", str(tmp_path / "out"), "--no-plots"], capsys)
@@ -239,8 +282,11 @@ def test_all_hostile_files_together_stay_under_200_mb(tmp_path):
         for kind in ("cfg", "scn"):
             p = tmp_path / f"{kind}_{name}.toml"
             p.write_bytes(data)
-            files.append(["run", "--config", str(p), "--print-config"] if kind == "cfg"
-                         else ["sim", str(p), "--out", str(tmp_path / "out"), "--no-plots"])
+            files.append(
+                ["run", "--config", str(p), "--print-config"]
+                if kind == "cfg"
+                else ["sim", str(p), "--out", str(tmp_path / "out"), "--no-plots"]
+            )
     script = (
         "import json, sys, contextlib, io\n"
         "def hwm():  # this process's peak resident memory [kB] (ru_maxrss carries the parent's over exec)\n"
@@ -256,9 +302,11 @@ def test_all_hostile_files_together_stay_under_200_mb(tmp_path):
         "    with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):\n"
         "        codes.append(main(argv))\n"
         "peak = hwm()\n"
-        "print(json.dumps({'codes': codes, 'base_kb': base, 'peak_kb': peak}))\n")
-    proc = subprocess.run([sys.executable, "-c", script, json.dumps(files)], capture_output=True,
-                          text=True, timeout=600)
+        "print(json.dumps({'codes': codes, 'base_kb': base, 'peak_kb': peak}))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", script, json.dumps(files)], capture_output=True, text=True, timeout=600
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     res = json.loads(proc.stdout.strip().splitlines()[-1])
     assert set(res["codes"]) == {2}

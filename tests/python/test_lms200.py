@@ -6,14 +6,14 @@ import struct
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
-from ptinav.protocols import lms200 as lms
 from ptinav.devices.errors import ProtocolError
+from ptinav.protocols import lms200 as lms
 
-FUZZ = settings(max_examples=60, deadline=None, derandomize=True,
-                suppress_health_check=[HealthCheck.too_slow])
+FUZZ = settings(
+    max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
 
 # Complete telegrams from the Quick manual (C.2–C.9) and the Telegram listing (§7.4, §7.16,
 # Table 7-20), including their CRC bytes.
@@ -125,8 +125,10 @@ def test_telegrams_completing_in_one_chunk_are_back_dated_by_the_bytes_after_the
 def test_parser_reports_ack_and_nak_in_stream_order():
     frame = lms.reply(lms.CMD_TYPE, b"LMS200;30106")
     events = lms.TelegramParser().feed(bytes((lms.NAK, lms.ACK)) + frame + bytes((lms.ACK,)), 1.0)
-    kinds = [type(e).__name__ + (("-ack" if e.is_ack else "-nak") if isinstance(e, lms.Control) else "")
-             for e in events]
+    kinds = [
+        type(e).__name__ + (("-ack" if e.is_ack else "-nak") if isinstance(e, lms.Control) else "")
+        for e in events
+    ]
     assert kinds == ["Control-nak", "Control-ack", "Telegram", "Control-ack"]
 
 
@@ -200,8 +202,11 @@ def run(parser, chunks):
 
 
 @FUZZ
-@given(frames_st, st.lists(st.binary(max_size=30), min_size=9, max_size=9),
-       st.lists(st.integers(0, 10_000), max_size=12))
+@given(
+    frames_st,
+    st.lists(st.binary(max_size=30), min_size=9, max_size=9),
+    st.lists(st.integers(0, 10_000), max_size=12),
+)
 def test_every_valid_telegram_embedded_in_garbage_is_recovered(payloads, garbage, cuts):
     stream = b""
     for i, pl in enumerate(payloads):
@@ -346,16 +351,27 @@ def test_range_codes_mark_no_echo_and_beyond_scale():
 
 # --- status and configuration -------------------------------------------------------------
 def test_status_fields_sit_at_their_telegram_listing_offsets():
-    st_ = lms.LmsStatus(operating_mode=0x24, scan_angle_deg=180, resolution_cdeg=50,
-                        baudrate=500000, units=1, measuring_mode=3)
+    st_ = lms.LmsStatus(
+        operating_mode=0x24,
+        scan_angle_deg=180,
+        resolution_cdeg=50,
+        baudrate=500000,
+        units=1,
+        measuring_mode=3,
+    )
     b = st_.to_bytes()
     assert len(b) == 152
     assert b[7] == 0x24 and b[101] == 3 and b[121] == 1
     assert b[106:108] == bytes.fromhex("B4 00") and b[108:110] == bytes.fromhex("32 00")
     assert b[115:117] == bytes.fromhex("01 80")  # baud word 0x8001 = 500 kbaud
     back = lms.LmsStatus.from_bytes(b)
-    assert (back.operating_mode, back.scan_angle_deg, back.resolution_cdeg, back.baudrate,
-            back.units) == (0x24, 180, 50, 500000, 1)
+    assert (back.operating_mode, back.scan_angle_deg, back.resolution_cdeg, back.baudrate, back.units) == (
+        0x24,
+        180,
+        50,
+        500000,
+        1,
+    )
     with pytest.raises(ProtocolError, match="152"):
         lms.LmsStatus.from_bytes(b[:146])
 
@@ -397,7 +413,7 @@ def test_resynchronisation_never_runs_the_crc_over_a_false_start(monkeypatch):
     parser = lms.TelegramParser()
     events = []
     for i in range(0, len(stream), 333):
-        events += parser.feed(stream[i:i + 333], 1.0)
+        events += parser.feed(stream[i : i + 333], 1.0)
     events += parser.flush()
     got = [e.payload for e in events if isinstance(e, lms.Telegram)]
     assert got == want == [good[4:-2], good[4:-2]]
@@ -412,7 +428,7 @@ def test_the_running_crc_agrees_with_the_published_algorithm_on_any_stream(noise
     parser = lms.TelegramParser()
     found = []
     for i in range(0, len(stream), chunk):
-        found += [e for e in parser.feed(stream[i:i + chunk], 0.0) if isinstance(e, lms.Telegram)]
+        found += [e for e in parser.feed(stream[i : i + chunk], 0.0) if isinstance(e, lms.Telegram)]
     found += [e for e in parser.flush() if isinstance(e, lms.Telegram)]
     # every telegram the parser delivers has a CRC that checks by the published algorithm,
     # and the three planted ones are all found

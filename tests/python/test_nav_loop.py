@@ -15,13 +15,24 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from ptinav.core import NavigationParams, Pose, ScanLayout
 from ptinav.devices.errors import ConnectionLost, DeviceTimeout
-from ptinav.nav import (CommandLimiter, DeviceReader, EncoderSample, LoopParams, NavigationLoop, TaskParams,
-                        RateSample, RobotLimits, ScanSample, StatusLine, WatchdogParams, rate_sample)
+from ptinav.nav import (
+    CommandLimiter,
+    DeviceReader,
+    EncoderSample,
+    LoopParams,
+    NavigationLoop,
+    RateSample,
+    RobotLimits,
+    ScanSample,
+    StatusLine,
+    TaskParams,
+    WatchdogParams,
+    rate_sample,
+)
 
 BEAMS = 181
 SCAN_DT = 1.0 / 75.0
@@ -51,12 +62,18 @@ class FakeCycle:
     def reset(self, pose, t, goal):
         self.reset_args = (pose, t, goal)
 
-    def run(self, times, ranges, refl, valid, gyro_t=None, gyro_rates=None, encoder_t=None,
-            encoder_lr=None):
+    def run(self, times, ranges, refl, valid, gyro_t=None, gyro_rates=None, encoder_t=None, encoder_lr=None):
         i = len(self.calls)
-        self.calls.append({"times": np.array(times), "gyro_t": gyro_t, "encoder_t": encoder_t,
-                           "encoder_lr": encoder_lr, "shape": np.shape(ranges),
-                           "gyro_rates": gyro_rates})
+        self.calls.append(
+            {
+                "times": np.array(times),
+                "gyro_t": gyro_t,
+                "encoder_t": encoder_t,
+                "encoder_lr": encoder_lr,
+                "shape": np.shape(ranges),
+                "gyro_rates": gyro_rates,
+            }
+        )
         if self.fail_at is not None and i == self.fail_at:
             raise ValueError("gyro_t: not increasing")
         v, w = self.command(i)
@@ -64,9 +81,18 @@ class FakeCycle:
         gave_up = self.gave_up_at is not None and i >= self.gave_up_at
         if gave_up:
             v, w = 0.0, 0.0
-        return (SimpleNamespace(v_mps=v, omega_radps=w, heading_rad=0.0, distance_to_goal_m=1.0, blocked=False,
-                                reached=reached, gave_up=gave_up),
-                SimpleNamespace(pose=Pose(x=0.01 * i)))
+        return (
+            SimpleNamespace(
+                v_mps=v,
+                omega_radps=w,
+                heading_rad=0.0,
+                distance_to_goal_m=1.0,
+                blocked=False,
+                reached=reached,
+                gave_up=gave_up,
+            ),
+            SimpleNamespace(pose=Pose(x=0.01 * i)),
+        )
 
 
 class RecordingBase:
@@ -144,8 +170,17 @@ class Streams:
 def make_loop(cycle=None, limits=RobotLimits(), watchdog=WatchdogParams(), base_cls=RecordingBase):
     clock = FakeClock()
     base = base_cls(clock)
-    loop = NavigationLoop(object(), object(), base, (3.0, 0.0), cycle=cycle or FakeCycle(),
-                          limits=limits, watchdog=watchdog, status=StatusLine(0), clock=clock)
+    loop = NavigationLoop(
+        object(),
+        object(),
+        base,
+        (3.0, 0.0),
+        cycle=cycle or FakeCycle(),
+        limits=limits,
+        watchdog=watchdog,
+        status=StatusLine(0),
+        clock=clock,
+    )
     loop.start(clock())
     return loop, base, clock, Streams(loop, clock)
 
@@ -153,13 +188,23 @@ def make_loop(cycle=None, limits=RobotLimits(), watchdog=WatchdogParams(), base_
 def test_the_nominal_cycle_period_is_k_scan_periods_of_the_scan_layout():
     def nominal(params=None):
         clock = FakeClock()
-        loop = NavigationLoop(object(), object(), RecordingBase(clock), (3.0, 0.0), params=params,
-                              cycle=FakeCycle(), status=StatusLine(0), clock=clock)
+        loop = NavigationLoop(
+            object(),
+            object(),
+            RecordingBase(clock),
+            (3.0, 0.0),
+            params=params,
+            cycle=FakeCycle(),
+            status=StatusLine(0),
+            clock=clock,
+        )
         assert loop.limiter.max_dt_s == loop.metrics.nominal_period_s == loop.nominal_period_s
         return loop.nominal_period_s
 
-    assert nominal() == 7 / 75.0     # bit for bit what 7 scans at 75 Hz always gave
-    assert nominal(NavigationParams(scans_per_cycle=5, scan=ScanLayout(scan_period_s=0.02))) == pytest.approx(0.1)
+    assert nominal() == 7 / 75.0  # bit for bit what 7 scans at 75 Hz always gave
+    assert nominal(NavigationParams(scans_per_cycle=5, scan=ScanLayout(scan_period_s=0.02))) == pytest.approx(
+        0.1
+    )
 
 
 def commands_between(base, t0, t1):
@@ -306,6 +351,7 @@ def test_an_exhausted_search_stops_the_robot_and_ends_the_run_as_failed():
     assert base.commands[-1][1:] == (0.0, 0.0)
     assert len(loop.cycle.calls) == 5
     from ptinav.nav.loop import EXIT_CODES
+
     assert EXIT_CODES["gave_up"] == 1
 
 
@@ -329,18 +375,24 @@ def test_a_backlog_of_scans_keeps_the_newest():
     np.testing.assert_allclose(loop.cycle.calls[0]["times"], loop.t_start + np.arange(8, 15) * SCAN_DT)
 
 
-requests = st.tuples(st.one_of(st.floats(-100, 100), st.sampled_from([math.nan, math.inf, -math.inf])),
-                     st.one_of(st.floats(-100, 100), st.sampled_from([math.nan, math.inf])))
+requests = st.tuples(
+    st.one_of(st.floats(-100, 100), st.sampled_from([math.nan, math.inf, -math.inf])),
+    st.one_of(st.floats(-100, 100), st.sampled_from([math.nan, math.inf])),
+)
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(cmds=st.lists(requests, min_size=5, max_size=40), v_max=st.floats(0.05, 1.5),
-       w_max=st.floats(0.05, 2.0), a=st.floats(0.05, 2.0), alpha=st.floats(0.05, 4.0),
-       silences=st.lists(st.floats(0.0, 0.6), min_size=0, max_size=3))
+@given(
+    cmds=st.lists(requests, min_size=5, max_size=40),
+    v_max=st.floats(0.05, 1.5),
+    w_max=st.floats(0.05, 2.0),
+    a=st.floats(0.05, 2.0),
+    alpha=st.floats(0.05, 4.0),
+    silences=st.lists(st.floats(0.0, 0.6), min_size=0, max_size=3),
+)
 def test_commands_sent_never_exceed_the_limits(cmds, v_max, w_max, a, alpha, silences):
     limits = RobotLimits(v_max, w_max, a, alpha)
-    loop, base, clock, streams = make_loop(FakeCycle(command=lambda i: cmds[i % len(cmds)]),
-                                           limits=limits)
+    loop, base, clock, streams = make_loop(FakeCycle(command=lambda i: cmds[i % len(cmds)]), limits=limits)
     streams.run_until(clock.now + 1.0)
     for s in silences:  # faults in between: stops, then resumptions
         streams.on["scan"] = False
@@ -360,15 +412,23 @@ def test_commands_sent_never_exceed_the_limits(cmds, v_max, w_max, a, alpha, sil
 
 
 @settings(max_examples=40, deadline=None)
-@given(h=st.lists(st.floats(0.0, 6e5), min_size=72, max_size=72),
-       yaw=st.floats(0.0, 2 * math.pi), gx=st.floats(-5, 5), gy=st.floats(-5, 5),
-       v_max=st.floats(0.05, 0.5), w_max=st.floats(0.05, 1.0))
+@given(
+    h=st.lists(st.floats(0.0, 6e5), min_size=72, max_size=72),
+    yaw=st.floats(0.0, 2 * math.pi),
+    gx=st.floats(-5, 5),
+    gy=st.floats(-5, 5),
+    v_max=st.floats(0.05, 0.5),
+    w_max=st.floats(0.05, 1.0),
+)
 def test_steering_on_random_histograms_stays_inside_the_envelope(h, yaw, gx, gy, v_max, w_max):
     from ptinav.core import Steering, SteeringParams
 
     # a steering stage configured faster than the robot may go
-    steering = Steering(SteeringParams(max_speed_mps=1.0, max_turn_rate_radps=2.0,
-                                       max_accel_mps2=5.0, max_turn_accel_radps2=20.0))
+    steering = Steering(
+        SteeringParams(
+            max_speed_mps=1.0, max_turn_rate_radps=2.0, max_accel_mps2=5.0, max_turn_accel_radps2=20.0
+        )
+    )
     limiter = CommandLimiter(RobotLimits(v_max, w_max, 0.5, 2.0), max_dt_s=0.0933)
     pose, prev, t = Pose(yaw=yaw), (0.0, 0.0), 0.0
     for k in range(6):
@@ -381,6 +441,7 @@ def test_steering_on_random_histograms_stays_inside_the_envelope(h, yaw, gx, gy,
 
 
 # --- reader threads ----------------------------------------------------------------------
+
 
 def test_a_reader_makes_timestamps_strictly_increasing():
     got = []
@@ -403,6 +464,7 @@ def test_a_reader_makes_timestamps_strictly_increasing():
 
 
 # --- the whole loop with threaded fake devices -------------------------------------------
+
 
 class FakeLaser:
     def __init__(self):
@@ -435,8 +497,12 @@ class FakeLaser:
         t = time.monotonic()
         self.t_next = max(self.t_next + SCAN_DT, t)
         self.sent.append(t)
-        return SimpleNamespace(t_monotonic=t, ranges_m=np.full(BEAMS, 2.0), valid=np.ones(BEAMS, bool),
-                               reflectivity=np.full(BEAMS, 80, dtype=np.uint8))
+        return SimpleNamespace(
+            t_monotonic=t,
+            ranges_m=np.full(BEAMS, 2.0),
+            valid=np.ones(BEAMS, bool),
+            reflectivity=np.full(BEAMS, 80, dtype=np.uint8),
+        )
 
     def close(self):
         self.closes += 1
@@ -488,7 +554,9 @@ def threaded_loop(gyro_rates=(0.0, 0.0, 0.0), **kw):
 
 def test_the_gyro_bias_measured_at_standstill_is_taken_off_every_sample():
     bias = (0.001, -0.002, 0.003)  # rad/s
-    loop, laser, gyro, base = threaded_loop(bias, loop=LoopParams(status_rate_hz=0), task=TaskParams(gyro_calibration_s=0.4))
+    loop, laser, gyro, base = threaded_loop(
+        bias, loop=LoopParams(status_rate_hz=0), task=TaskParams(gyro_calibration_s=0.4)
+    )
     base.still_until = time.monotonic() + 0.6
     threading.Timer(1.4, loop.request_stop).start()
     t_begin = time.monotonic()
@@ -505,16 +573,18 @@ def test_the_gyro_bias_measured_at_standstill_is_taken_off_every_sample():
 
 
 def test_a_robot_that_moves_during_the_gyro_calibration_keeps_a_zero_bias():
-    loop, laser, gyro, base = threaded_loop((0.01, 0.0, 0.0), loop=LoopParams(status_rate_hz=0),
-                                            task=TaskParams(gyro_calibration_s=0.3))
+    loop, laser, gyro, base = threaded_loop(
+        (0.01, 0.0, 0.0), loop=LoopParams(status_rate_hz=0), task=TaskParams(gyro_calibration_s=0.3)
+    )
     threading.Timer(0.8, loop.request_stop).start()
     cal = loop.run().gyro_calibration
     assert cal["robot_moved"] and not cal["used"] and cal["bias_radps"] == [0.0, 0.0, 0.0]
     assert "the robot moved" in loop.last_error
 
 
-@pytest.mark.parametrize("sig, reason, code", [(signal.SIGTERM, "terminated", 143),
-                                               (signal.SIGINT, "interrupted", 130)])
+@pytest.mark.parametrize(
+    "sig, reason, code", [(signal.SIGTERM, "terminated", 143), (signal.SIGINT, "interrupted", 130)]
+)
 def test_a_signal_stops_the_motors_then_closes_every_device(sig, reason, code):
     loop, laser, gyro, base = threaded_loop()
     previous = signal.getsignal(sig)
@@ -566,9 +636,15 @@ def test_a_lost_laser_port_is_reopened_and_driving_resumes():
 
 # --- a device lost for longer than device_lost_s ends the run ------------------------------
 
-@pytest.mark.parametrize("stream, device, what", [("scan", "lms", "laser (LMS 200)"),
-                                                  ("gyro", "gyro", "gyro (VG700M)"),
-                                                  ("encoder", "robot", "robot (P3-DX)")])
+
+@pytest.mark.parametrize(
+    "stream, device, what",
+    [
+        ("scan", "lms", "laser (LMS 200)"),
+        ("gyro", "gyro", "gyro (VG700M)"),
+        ("encoder", "robot", "robot (P3-DX)"),
+    ],
+)
 def test_a_stream_silent_beyond_device_lost_s_ends_the_run_naming_the_device(stream, device, what):
     wd = WatchdogParams(device_lost_s=1.5)
     loop, base, clock, streams = make_loop(watchdog=wd, base_cls=EstopBase)
@@ -618,8 +694,11 @@ def test_the_status_line_shows_the_fault_and_no_speed_the_base_did_not_take():
 
 
 def test_a_device_lost_during_the_gyro_calibration_ends_the_run():
-    loop, laser, gyro, base = threaded_loop(loop=LoopParams(status_rate_hz=0), task=TaskParams(gyro_calibration_s=30.0),
-                                            watchdog=WatchdogParams(device_lost_s=0.6))
+    loop, laser, gyro, base = threaded_loop(
+        loop=LoopParams(status_rate_hz=0),
+        task=TaskParams(gyro_calibration_s=30.0),
+        watchdog=WatchdogParams(device_lost_s=0.6),
+    )
     laser.stall = (time.monotonic() + 0.2, time.monotonic() + 60.0)
     timer = threading.Timer(10.0, loop.request_stop)
     timer.start()
@@ -633,8 +712,9 @@ def test_a_device_lost_during_the_gyro_calibration_ends_the_run():
 
 
 def test_a_port_that_does_not_come_back_ends_the_run_with_the_motors_stopped():
-    loop, laser, gyro, base = threaded_loop(loop=LoopParams(reconnect_delay_s=0.1, status_rate_hz=0),
-                                            watchdog=WatchdogParams(device_lost_s=0.8))
+    loop, laser, gyro, base = threaded_loop(
+        loop=LoopParams(reconnect_delay_s=0.1, status_rate_hz=0), watchdog=WatchdogParams(device_lost_s=0.8)
+    )
 
     def refuse():
         raise ConnectionLost("fake: no such file")

@@ -32,9 +32,16 @@ def drive(cycle: NavigationCycle, cycles: int, speed: float = 0.3):
         ranges = np.stack([flat_ground_ranges(Pose(x=speed * ts), layout) for ts in times])
         odo_t = np.arange(t + 0.01, times[-1] + 0.0101, 0.01)
         steps = np.diff(np.concatenate(([t], odo_t))) * speed
-        result = cycle.run(times, ranges, np.full_like(ranges, 100.0), np.isfinite(ranges),
-                           gyro_t=odo_t, gyro_rates=np.zeros((len(odo_t), 3)),
-                           encoder_t=odo_t, encoder_lr=np.column_stack([steps, steps]))
+        result = cycle.run(
+            times,
+            ranges,
+            np.full_like(ranges, 100.0),
+            np.isfinite(ranges),
+            gyro_t=odo_t,
+            gyro_rates=np.zeros((len(odo_t), 3)),
+            encoder_t=odo_t,
+            encoder_lr=np.column_stack([steps, steps]),
+        )
         t = odo_t[-1]
     return result
 
@@ -75,17 +82,24 @@ def test_run_before_reset_is_an_error():
         NavigationCycle().run([0.1], np.ones((1, 181)), np.zeros((1, 181)), np.ones((1, 181), bool))
 
 
-@pytest.mark.parametrize("bad, match", [
-    (dict(ranges=np.ones((7, 180))), "ranges"),
-    (dict(valid=np.ones((7, 181))), "valid"),
-    (dict(reflectivity=np.full((7, 181), np.nan)), "reflectivity"),
-    (dict(scan_times=np.zeros(7)), "scan times"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (dict(ranges=np.ones((7, 180))), "ranges"),
+        (dict(valid=np.ones((7, 181))), "valid"),
+        (dict(reflectivity=np.full((7, 181), np.nan)), "reflectivity"),
+        (dict(scan_times=np.zeros(7)), "scan times"),
+    ],
+)
 def test_bad_cycle_input_is_a_value_error(bad, match):
     cycle = NavigationCycle()
     cycle.reset(Pose(), 0.0, (1.0, 0.0))
-    args = dict(scan_times=np.arange(1, 8) / 75.0, ranges=np.ones((7, 181)),
-                reflectivity=np.zeros((7, 181)), valid=np.ones((7, 181), bool))
+    args = dict(
+        scan_times=np.arange(1, 8) / 75.0,
+        ranges=np.ones((7, 181)),
+        reflectivity=np.zeros((7, 181)),
+        valid=np.ones((7, 181), bool),
+    )
     args.update(bad)
     with pytest.raises(ValueError, match=match):
         cycle.run(**args)
@@ -114,6 +128,8 @@ def test_the_scan_period_is_one_lms_200_mirror_turn_defined_once():
 
 @pytest.mark.parametrize("bad", [0.0, -1.0 / 75.0, math.nan, math.inf, 1e-4, 2.0, True, "0.02"])
 def test_an_impossible_scan_period_is_a_one_line_error(bad):
-    with pytest.raises(ValueError, match=r"^ScanLayout\.scan_period_s: must lie in \[0\.001, 1\.0\] s, got ") as err:
+    with pytest.raises(
+        ValueError, match=r"^ScanLayout\.scan_period_s: must lie in \[0\.001, 1\.0\] s, got "
+    ) as err:
         ScanLayout(scan_period_s=bad)
     assert "\n" not in str(err.value)

@@ -75,9 +75,18 @@ def test_a_level_start_puts_the_measured_attitude_in_a_level_frame_and_the_goal_
     assert body.goal_n[0] == pytest.approx(3.0 * math.cos(math.radians(10.0)))  # x along the tilted body
 
 
-@pytest.mark.parametrize("field, value", [("goal_margin", 0.0), ("goal_margin", 1.5), ("give_up_s", -1.0),
-                                          ("progress_m", math.nan), ("blocked_give_up_s", True),
-                                          ("level_start", 1), ("gyro_calibration_s", 601.0)])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("goal_margin", 0.0),
+        ("goal_margin", 1.5),
+        ("give_up_s", -1.0),
+        ("progress_m", math.nan),
+        ("blocked_give_up_s", True),
+        ("level_start", 1),
+        ("gyro_calibration_s", 601.0),
+    ],
+)
 def test_impossible_task_parameters_are_refused(field, value):
     with pytest.raises(ValueError, match=f"TaskParams.{field}"):
         TaskParams(**{field: value})
@@ -86,7 +95,8 @@ def test_impossible_task_parameters_are_refused(field, value):
 def test_the_goal_margin_applies_to_the_given_tolerance():
     assert Navigator(goal_tolerance_m=0.5).params.steering.goal_tolerance_m == pytest.approx(0.35)
     assert Navigator().params.steering.goal_tolerance_m == pytest.approx(
-        0.7 * NavigationParams().steering.goal_tolerance_m)
+        0.7 * NavigationParams().steering.goal_tolerance_m
+    )
 
 
 class StandInCycle:
@@ -101,8 +111,17 @@ class StandInCycle:
     def run(self, times, ranges, refl, valid, **kw):
         self.i += 1
         blocked = self.blocked_from is not None and self.i >= self.blocked_from
-        return (SimpleNamespace(v_mps=0.3, omega_radps=0.0, reached=False, gave_up=False, blocked=blocked,
-                                distance_to_goal_m=self.dist(self.i)), SimpleNamespace(pose=Pose()))
+        return (
+            SimpleNamespace(
+                v_mps=0.3,
+                omega_radps=0.0,
+                reached=False,
+                gave_up=False,
+                blocked=blocked,
+                distance_to_goal_m=self.dist(self.i),
+            ),
+            SimpleNamespace(pose=Pose()),
+        )
 
 
 def drive(nav, cycles, dt=0.1):
@@ -157,12 +176,17 @@ def test_a_full_batch_must_be_stepped_first():
 #: ahead and the street beside it.
 RISE = 3.0 * math.tan(math.radians(10.0))
 CROSS_SLOPE = {
-    "name": "cross_slope", "description": "a 10° cross slope between a street and a plateau",
+    "name": "cross_slope",
+    "description": "a 10° cross slope between a street and a plateau",
     "world": {"size": [9.0, 7.0], "resolution": 0.02, "roughness": 0.002, "seed": 4},
-    "start": {"xy": [1.0, 3.5], "yaw": 0.0}, "goal": {"xy": [7.0, 3.5], "tolerance": 0.3},
+    "start": {"xy": [1.0, 3.5], "yaw": 0.0},
+    "goal": {"xy": [7.0, 3.5], "tolerance": 0.3},
     "limits": {"time": 60.0},
-    "features": [{"kind": "ramp", "center": [4.5, 3.5], "size": [3.0, 9.0], "yaw": 90.0, "base": 0.0, "rise": RISE},
-                 {"kind": "box", "center": [4.5, 6.0], "size": [9.0, 2.0], "height": RISE}]}
+    "features": [
+        {"kind": "ramp", "center": [4.5, 3.5], "size": [3.0, 9.0], "yaw": 90.0, "base": 0.0, "rise": RISE},
+        {"kind": "box", "center": [4.5, 6.0], "size": [9.0, 2.0], "height": RISE},
+    ],
+}
 
 
 def emulated_run(tmp_path, scenario, seconds, recorder=None, **task):
@@ -172,14 +196,24 @@ def emulated_run(tmp_path, scenario, seconds, recorder=None, **task):
     from ptinav.nav.robot import open_devices
 
     with EmulatedRobot(scenario_from_dict(scenario), tmp_path / "ports", tcp_port=None) as world:
-        cfg = world.robot_config().replace(loop={"time_limit_s": seconds, "status_rate_hz": 0.0},
-                                           task={"gyro_calibration_s": 1.0, **task})
+        cfg = world.robot_config().replace(
+            loop={"time_limit_s": seconds, "status_rate_hz": 0.0}, task={"gyro_calibration_s": 1.0, **task}
+        )
         with ExitStack() as stack:
             laser, gyro, robot = open_devices(cfg, stack)
-            loop = NavigationLoop(laser, gyro, robot, world.goal_nav, params=cfg.navigation_params(),
-                                  limits=cfg.robot_limits(), watchdog=cfg.watchdog_params(),
-                                  loop=cfg.loop_params(), task=cfg.task_params(), status=StatusLine(0),
-                                  recorder=recorder)
+            loop = NavigationLoop(
+                laser,
+                gyro,
+                robot,
+                world.goal_nav,
+                params=cfg.navigation_params(),
+                limits=cfg.robot_limits(),
+                watchdog=cfg.watchdog_params(),
+                loop=cfg.loop_params(),
+                task=cfg.task_params(),
+                status=StatusLine(0),
+                recorder=recorder,
+            )
             result = loop.run()
         world.raise_if_failed()
     return loop, result

@@ -5,15 +5,15 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from ptinav.devices.errors import ProtocolError
 from ptinav.devices.p3dx import P3DX, VelocityLimits
 from ptinav.protocols import arcos as ar
 
-FUZZ = settings(max_examples=60, deadline=None, derandomize=True,
-                suppress_health_check=[HealthCheck.too_slow])
+FUZZ = settings(
+    max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
 
 
 def test_sync_packets_are_the_documented_bytes():
@@ -64,26 +64,26 @@ def test_sync2_reply_is_three_nul_terminated_strings():
 
 # A standard SIP written out field by field (P3OM ch. 6 / ARIA processMotorPacket order).
 SIP_HEX = (
-    "33"        # moving
-    "D2 04"     # XPOS 1234
-    "FF 7F"     # YPOS 32767
-    "00 04"     # THPOS 1024
-    "FA 00"     # L VEL 250
-    "06 FF"     # R VEL -250
-    "7D"        # BATTERY 12.5 V
-    "03"        # left stall + rear bumper bit 0
-    "04"        # no right stall, front bumper bit 1
-    "00 00"     # CONTROL
-    "01 00"     # FLAGS: motors on
-    "2D"        # COMPASS 45 · 2°
-    "02"        # 2 sonar readings
+    "33"  # moving
+    "D2 04"  # XPOS 1234
+    "FF 7F"  # YPOS 32767
+    "00 04"  # THPOS 1024
+    "FA 00"  # L VEL 250
+    "06 FF"  # R VEL -250
+    "7D"  # BATTERY 12.5 V
+    "03"  # left stall + rear bumper bit 0
+    "04"  # no right stall, front bumper bit 1
+    "00 00"  # CONTROL
+    "01 00"  # FLAGS: motors on
+    "2D"  # COMPASS 45 · 2°
+    "02"  # 2 sonar readings
     "00 F4 01"  # disc 0: 500 mm
     "07 B0 04"  # disc 7: 1200 mm
     "00 01 02 03 04"  # GRIP_STATE ANPORT ANALOG DIGIN DIGOUT
-    "7D 00"     # BATTERYX10 12.5 V
-    "00"        # charge state
-    "71 FF"     # ROTVEL -143 = -14.3 °/s
-    "00 00"     # FAULTFLAGS
+    "7D 00"  # BATTERYX10 12.5 V
+    "00"  # charge state
+    "71 FF"  # ROTVEL -143 = -14.3 °/s
+    "00 00"  # FAULTFLAGS
 )
 
 
@@ -139,15 +139,15 @@ def test_odometry_unwraps_the_15_bit_position_counter():
 
 
 def test_encoder_packet_is_two_little_endian_int32():
-    payload = ar.build_encoder_packet(-1, 2 ** 31 - 1)
+    payload = ar.build_encoder_packet(-1, 2**31 - 1)
     assert payload == bytes.fromhex("90 FF FF FF FF FF FF FF 7F")
-    assert ar.parse_encoder_packet(payload) == (-1, 2 ** 31 - 1)
+    assert ar.parse_encoder_packet(payload) == (-1, 2**31 - 1)
     with pytest.raises(ProtocolError):
         ar.parse_encoder_packet(payload[:5])
 
 
 def test_encoder_increment_survives_the_32_bit_wrap():
-    assert ar.encoder_increment(2 ** 31 - 10, -(2 ** 31) + 5) == 15
+    assert ar.encoder_increment(2**31 - 10, -(2**31) + 5) == 15
     assert ar.encoder_increment(5, -7) == -12
 
 
@@ -187,8 +187,11 @@ def test_parser_finds_a_packet_fed_byte_by_byte_with_the_last_byte_time():
 
 
 @FUZZ
-@given(payloads_st, st.lists(st.binary(max_size=30), min_size=9, max_size=9),
-       st.lists(st.integers(0, 5000), max_size=10))
+@given(
+    payloads_st,
+    st.lists(st.binary(max_size=30), min_size=9, max_size=9),
+    st.lists(st.integers(0, 5000), max_size=10),
+)
 def test_every_valid_packet_embedded_in_garbage_is_recovered(payloads, garbage, cuts):
     stream = b"".join(g + ar.build_packet(pl) for g, pl in zip(garbage, payloads)) + garbage[-1]
     _, out = run(split(stream, cuts))
@@ -217,7 +220,7 @@ def test_a_truncated_stream_yields_the_complete_packets(payloads, at):
     at %= len(stream) + 1
     ends = np.cumsum([len(f) for f in frames])
     p, out = run([stream[:at]])
-    assert [o.payload for o in out] == payloads[:int(np.sum(ends <= at))]
+    assert [o.payload for o in out] == payloads[: int(np.sum(ends <= at))]
     if at not in ends and at > 0:
         assert p.counters.dropped_partial >= 1
 

@@ -19,8 +19,9 @@ def test_version_flag_prints_version_and_eigen(capsys):
 
 
 def test_console_script_is_installed():
-    res = subprocess.run([sys.executable, "-m", "ptinav.cli", "--version"],
-                         capture_output=True, text=True, check=False)
+    res = subprocess.run(
+        [sys.executable, "-m", "ptinav.cli", "--version"], capture_output=True, text=True, check=False
+    )
     assert res.returncode == 0, res.stderr
     assert "ptinav" in res.stdout
 

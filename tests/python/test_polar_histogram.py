@@ -31,8 +31,15 @@ def test_core_matches_the_numpy_reference_on_a_small_window(seed, fill, conventi
     e, seen = terrain(rng, 23, fill, steep=seed == 1)
     params = core.PolarHistogramParams(window_size=15, unknown_ti=unknown_ti, equalize_sectors=equalize)
     got = core.polar_histogram(e, seen, CELL, conventional=conventional, params=params)
-    want = reference.polar_histogram(e, seen, CELL, conventional=conventional, window_size=15,
-                                     unknown_ti=unknown_ti, equalize_sectors=equalize)
+    want = reference.polar_histogram(
+        e,
+        seen,
+        CELL,
+        conventional=conventional,
+        window_size=15,
+        unknown_ti=unknown_ti,
+        equalize_sectors=equalize,
+    )
     assert got.shape == (72,)
     assert want.max() > 0.0
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
@@ -41,8 +48,9 @@ def test_core_matches_the_numpy_reference_on_a_small_window(seed, fill, conventi
 def test_core_matches_the_reference_on_the_default_window():
     rng = np.random.default_rng(5)
     e, seen = terrain(rng, 63, 0.8)
-    np.testing.assert_allclose(core.polar_histogram(e, seen, CELL), reference.polar_histogram(e, seen, CELL),
-                               rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(
+        core.polar_histogram(e, seen, CELL), reference.polar_histogram(e, seen, CELL), rtol=1e-9, atol=1e-9
+    )
 
 
 def test_sector_k_covers_bearings_from_k_times_5_degrees_counter_clockwise_from_x():
@@ -88,18 +96,29 @@ def test_reusable_object_exposes_its_tables_and_last_window():
     np.testing.assert_array_equal(ph.sector_scale, np.ones(72))
 
 
-@pytest.mark.parametrize("shape, match", [((53, 53), "smaller than the window"), ((64, 64), "odd"),
-                                          ((63, 65), "square")])
+@pytest.mark.parametrize(
+    "shape, match", [((53, 53), "smaller than the window"), ((64, 64), "odd"), ((63, 65), "square")]
+)
 def test_grids_that_cannot_be_centred_are_value_errors(shape, match):
     with pytest.raises(ValueError, match=match):
         core.polar_histogram(np.zeros(shape), np.ones(shape, bool), CELL)
 
 
-@pytest.mark.parametrize("field, value", [("window_size", 54), ("window_size", 1), ("sectors", 0),
-                                          ("unknown_ti", -1.0), ("equalize_sectors", "yes"),
-                                          ("traversability", None), ("pool_sectors", 36),
-                                          ("pool_sectors", -1), ("known_weight_floor", 0.0),
-                                          ("known_weight_floor", 1.5)])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("window_size", 54),
+        ("window_size", 1),
+        ("sectors", 0),
+        ("unknown_ti", -1.0),
+        ("equalize_sectors", "yes"),
+        ("traversability", None),
+        ("pool_sectors", 36),
+        ("pool_sectors", -1),
+        ("known_weight_floor", 0.0),
+        ("known_weight_floor", 1.5),
+    ],
+)
 def test_invalid_parameters_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         core.PolarHistogramParams(**{field: value})
@@ -113,8 +132,14 @@ def test_accumulate_checks_its_window_shape():
 def test_python_and_cpp_defaults_are_the_same_and_the_navigator_pools_and_floors():
     native = core.PolarHistogramParams()._native()
     cpp = _core._PolarHistogramParams()
-    for name in ("window_size", "sectors", "unknown_ti", "equalize_sectors", "pool_sectors",
-                 "known_weight_floor"):
+    for name in (
+        "window_size",
+        "sectors",
+        "unknown_ti",
+        "equalize_sectors",
+        "pool_sectors",
+        "known_weight_floor",
+    ):
         assert getattr(native, name) == getattr(cpp, name), name
     nav_cpp = _core._NavigationParams().histogram
     nav_py = core.NavigationParams().histogram

@@ -5,8 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from ptinav.core import Pose, PoseEstimator, PoseEstimatorParams
 
@@ -112,9 +111,14 @@ def test_use_before_reset_is_a_runtime_error():
         PoseEstimator(pose=Pose())
 
 
-@pytest.mark.parametrize("kwargs, match", [({"history_s": 0.0}, "history_s"),
-                                           ({"max_extrapolation_s": -1.0}, "max_extrapolation_s"),
-                                           ({"history_s": math.nan}, "history_s")])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"history_s": 0.0}, "history_s"),
+        ({"max_extrapolation_s": -1.0}, "max_extrapolation_s"),
+        ({"history_s": math.nan}, "history_s"),
+    ],
+)
 def test_impossible_parameters_are_value_errors(kwargs, match):
     with pytest.raises(ValueError, match=match):
         PoseEstimatorParams(**kwargs)
@@ -122,8 +126,9 @@ def test_impossible_parameters_are_value_errors(kwargs, match):
 
 @settings(max_examples=50, deadline=None)
 @given(
-    gyro=st.lists(st.tuples(st.floats(1e-4, 0.5), st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3)),
-                  max_size=60),
+    gyro=st.lists(
+        st.tuples(st.floats(1e-4, 0.5), st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3)), max_size=60
+    ),
     enc=st.lists(st.tuples(st.floats(1e-4, 0.5), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5)), max_size=30),
     queries=st.lists(st.floats(-5.0, 40.0), max_size=10),
 )
@@ -138,6 +143,7 @@ def test_arbitrary_streams_give_finite_poses_with_wrapped_angles(gyro, enc, quer
     assert np.all((poses[:, 5] >= 0.0) & (poses[:, 5] < 2 * math.pi))
     assert np.all((poses[:, 3] >= -math.pi) & (poses[:, 3] < math.pi))
     # Dead reckoning cannot go further than the wheels did.
-    assert np.linalg.norm([est.pose.x, est.pose.y, est.pose.z]) <= sum(
-        abs(e[1] + e[2]) / 2 for e in enc) + 1e-9
+    assert (
+        np.linalg.norm([est.pose.x, est.pose.y, est.pose.z]) <= sum(abs(e[1] + e[2]) / 2 for e in enc) + 1e-9
+    )
     assert set(status.tolist()) <= {0, 1, 2}

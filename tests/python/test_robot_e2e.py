@@ -22,21 +22,30 @@ import pytest
 from ptinav.cli import main
 from ptinav.config import Config, load_config
 from ptinav.devices import P3DX, VelocityLimits
-from ptinav.emulators import LMS200Emulator, P3DXEmulator, VG700Emulator
 from ptinav.emulated_robot import EmulatedRobot, FaultPlan
+from ptinav.emulators import LMS200Emulator, P3DXEmulator, VG700Emulator
+from ptinav.frames import rotation_from_euler
 from ptinav.nav.robot import open_devices
 from ptinav.sim import scenario_from_dict
-from ptinav.frames import rotation_from_euler
 
 #: Flat ground; the goal 2.8 m straight ahead.
-FLAT = {"name": "flat", "description": "flat ground, goal 2.8 m ahead",
-        "world": {"size": [8.0, 5.0], "resolution": 0.02, "roughness": 0.003, "seed": 3},
-        "start": {"xy": [1.0, 2.5], "yaw": 0.0}, "goal": {"xy": [3.8, 2.5], "tolerance": 0.3},
-        "limits": {"time": 40.0}}
+FLAT = {
+    "name": "flat",
+    "description": "flat ground, goal 2.8 m ahead",
+    "world": {"size": [8.0, 5.0], "resolution": 0.02, "roughness": 0.003, "seed": 3},
+    "start": {"xy": [1.0, 2.5], "yaw": 0.0},
+    "goal": {"xy": [3.8, 2.5], "tolerance": 0.3},
+    "limits": {"time": 40.0},
+}
 #: Flat ground; the goal 2.9 m away, 38° to the left of the start heading.
-TURN = {**FLAT, "name": "turn", "description": "flat ground, goal to the front left",
-        "world": {**FLAT["world"], "size": [8.0, 6.0]}, "start": {"xy": [1.0, 2.0], "yaw": 0.0},
-        "goal": {"xy": [3.3, 3.8], "tolerance": 0.3}}
+TURN = {
+    **FLAT,
+    "name": "turn",
+    "description": "flat ground, goal to the front left",
+    "world": {**FLAT["world"], "size": [8.0, 6.0]},
+    "start": {"xy": [1.0, 2.0], "yaw": 0.0},
+    "goal": {"xy": [3.3, 3.8], "tolerance": 0.3},
+}
 
 ENV = dict(os.environ, SKBUILD_EDITABLE_VERBOSE="0", PYTHONUNBUFFERED="1")
 
@@ -44,16 +53,33 @@ ENV = dict(os.environ, SKBUILD_EDITABLE_VERBOSE="0", PYTHONUNBUFFERED="1")
 def built_core():
     """The subprocesses import the compiled core; an editable install rebuilds it on import
     when a C++ source changed, which must not eat into a run's time."""
-    subprocess.run([sys.executable, "-c", "import ptinav.core"], env=ENV, timeout=900,
-                   capture_output=True, check=True)
+    subprocess.run(
+        [sys.executable, "-c", "import ptinav.core"], env=ENV, timeout=900, capture_output=True, check=True
+    )
 
 
 def ptinav_run(config, goal, out, timeout=80.0, watch=None):
     """``ptinav run`` in a subprocess; ``watch()`` is called every 50 ms while it runs."""
     built_core()
-    proc = subprocess.Popen([sys.executable, "-m", "ptinav.cli", "run", "--config", str(config),
-                             "--goal", repr(goal[0]), repr(goal[1]), "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ptinav.cli",
+            "run",
+            "--config",
+            str(config),
+            "--goal",
+            repr(goal[0]),
+            repr(goal[1]),
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
     deadline = time.monotonic() + timeout
     try:
         while proc.poll() is None and time.monotonic() < deadline:
@@ -72,8 +98,12 @@ def drive(tmp_path, scenario, faults=FaultPlan()):
         cfg = world.robot_config().replace(loop={"time_limit_s": 45.0, "status_rate_hz": 1.0})
         cfg.save(tmp_path / "robot.toml")
         world.lms_bauds = []  # the LMS emulator's line rate while the run lasts
-        proc = ptinav_run(tmp_path / "robot.toml", world.goal_nav, tmp_path / "out",
-                          watch=lambda: world.lms_bauds.append(world.lms.baud))
+        proc = ptinav_run(
+            tmp_path / "robot.toml",
+            world.goal_nav,
+            tmp_path / "out",
+            watch=lambda: world.lms_bauds.append(world.lms.baud),
+        )
         time.sleep(0.3)  # let the last commands reach the model
         world.raise_if_failed()
         snap = world.snapshot()
@@ -108,14 +138,17 @@ def test_the_emulated_robot_turns_and_drives_to_the_goal(tmp_path):
     assert server["pulse_period_s"] <= server["watchdog_s"] / 2
     # every command the robot got lay inside the configured envelope
     lim = cfg.robot_limits()
-    assert all(abs(v) <= lim.max_speed_mps and abs(w) <= lim.max_turn_rate_radps
-               for _, v, w in world.log.commands)
+    assert all(
+        abs(v) <= lim.max_speed_mps and abs(w) <= lim.max_turn_rate_radps for _, v, w in world.log.commands
+    )
     assert world.log.commands[-1][1:] == (0.0, 0.0)  # stopped at the end
     # the record: one trajectory row and one latency per cycle
     rows = list(csv.DictReader((tmp_path / "out" / "trajectory.csv").open()))
     assert len(rows) == m["cycles"] == m["latency_s"]["count"] > 50
     assert m["latency_s"]["median"] > 0 and m["period_s"]["count"] == m["cycles"] - 1
-    assert m["faults"]["scan_watchdog"] == m["faults"]["gyro_watchdog"] == m["faults"]["encoder_watchdog"] == 0
+    assert (
+        m["faults"]["scan_watchdog"] == m["faults"]["gyro_watchdog"] == m["faults"]["encoder_watchdog"] == 0
+    )
     # the gyro bias measured at standstill before the task is the emulated gyro's own, to
     # within its white noise averaged over the calibration (σ = density / √T per axis)
     cal = m["gyro_calibration"]
@@ -141,8 +174,9 @@ def test_the_emulated_robot_turns_and_drives_to_the_goal(tmp_path):
 
 
 def test_with_bit_flips_a_laser_stall_and_a_port_reopen_it_still_reaches_the_goal(tmp_path):
-    plan = FaultPlan(bit_flip_rate=1e-4, laser_stall=(2.0, 0.5), laser_reopen_at_s=4.0,
-                     laser_reopen_downtime_s=0.3, seed=5)
+    plan = FaultPlan(
+        bit_flip_rate=1e-4, laser_stall=(2.0, 0.5), laser_reopen_at_s=4.0, laser_reopen_downtime_s=0.3, seed=5
+    )
     scn, world, cfg, proc, snap, m = drive(tmp_path, FLAT, plan)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert m["reached_goal"] and snap["distance_to_goal_m"] <= scn.goal.tolerance
@@ -160,8 +194,7 @@ def test_with_bit_flips_a_laser_stall_and_a_port_reopen_it_still_reaches_the_goa
     # (start, end, what): the laser is silent from start to end; after the port reopens
     # the driver's start-up at 9600 baud takes longer, so that outage ends when the loop
     # drives again
-    outages = [(stall["start"], stall["end"], "laser stall"),
-               (reopen["closed"], None, "laser port closed")]
+    outages = [(stall["start"], stall["end"], "laser stall"), (reopen["closed"], None, "laser port closed")]
     for start, end, what in outages:
         before = [c for c in log.commands if c[0] <= start]
         assert before[-1][1] > 0.1, f"the robot was driving when the {what} began"
@@ -181,8 +214,9 @@ def test_with_bit_flips_a_laser_stall_and_a_port_reopen_it_still_reaches_the_goa
         speeds = [abs(st[6]) for st in held]
         assert all(b <= a + 1e-9 for a, b in zip(speeds, speeds[1:])), what
         at_rest = [st for st in held if st[0] >= t_rest]
-        assert len(at_rest) >= 3 and all(st[6] == 0.0 and st[7] == 0.0 for st in at_rest), \
+        assert len(at_rest) >= 3 and all(st[6] == 0.0 and st[7] == 0.0 for st in at_rest), (
             f"the robot is at zero velocity from {t_rest - start:.2f} s into the {what}"
+        )
     assert world.p3dx.estops == len(estops) >= 2
     # the robot's true path: the same goal, no collision or stall
     assert snap["event"] is None
@@ -193,10 +227,29 @@ def test_ptinav_emulate_serves_the_devices_and_writes_their_configuration(tmp_pa
     scn_path = scn.save(tmp_path / "flat.toml")
     cfg_path = tmp_path / "robot.toml"
     built_core()
-    proc = subprocess.Popen([sys.executable, "-m", "ptinav.cli", "emulate", str(scn_path),
-                             "--config-out", str(cfg_path), "--duration", "5", "--tcp-port", "0",
-                             "--port-dir", str(tmp_path / "ports"), "--log-out", str(tmp_path / "log")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ptinav.cli",
+            "emulate",
+            str(scn_path),
+            "--config-out",
+            str(cfg_path),
+            "--duration",
+            "5",
+            "--tcp-port",
+            "0",
+            "--port-dir",
+            str(tmp_path / "ports"),
+            "--log-out",
+            str(tmp_path / "log"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
     lines = []
     try:
         for line in proc.stdout:
@@ -294,10 +347,14 @@ def test_a_device_that_does_not_answer_is_one_line_naming_it(tmp_path, capsys):
 
 
 def test_the_wrong_device_is_one_line_naming_it(tmp_path, capsys):
-    with P3DXEmulator(symlink=tmp_path / "robot"), VG700Emulator(symlink=tmp_path / "gyro"), \
-            LMS200Emulator(symlink=tmp_path / "lms", type_string="PLS101;30106"):
-        path = _config(tmp_path, robot=str(tmp_path / "robot"), gyro=str(tmp_path / "gyro"),
-                       lms=str(tmp_path / "lms"))
+    with (
+        P3DXEmulator(symlink=tmp_path / "robot"),
+        VG700Emulator(symlink=tmp_path / "gyro"),
+        LMS200Emulator(symlink=tmp_path / "lms", type_string="PLS101;30106"),
+    ):
+        path = _config(
+            tmp_path, robot=str(tmp_path / "robot"), gyro=str(tmp_path / "gyro"), lms=str(tmp_path / "lms")
+        )
         code, err = _run_main(path, capsys)
     assert code == 2 and len(err.splitlines()) == 1
     assert err.startswith(f"ptinav: error: laser (LMS 200), lms.port = {tmp_path / 'lms'}: ")
@@ -316,10 +373,27 @@ def test_a_killed_emulator_ends_the_run_within_device_lost_s_with_the_message_me
     scn = scenario_from_dict({**FLAT, "goal": {"xy": [7.5, 2.5], "tolerance": 0.3}})
     scn_path = scn.save(tmp_path / "far.toml")
     built_core()
-    emu = subprocess.Popen([sys.executable, "-m", "ptinav.cli", "emulate", str(scn_path),
-                            "--config-out", str(tmp_path / "emulated.toml"), "--duration", "120",
-                            "--tcp-port", "-1", "--port-dir", str(tmp_path / "ports")],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    emu = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ptinav.cli",
+            "emulate",
+            str(scn_path),
+            "--config-out",
+            str(tmp_path / "emulated.toml"),
+            "--duration",
+            "120",
+            "--tcp-port",
+            "-1",
+            "--port-dir",
+            str(tmp_path / "ports"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
     run = None
     lost_s = 2.0
     try:
@@ -332,11 +406,29 @@ def test_a_killed_emulator_ends_the_run_within_device_lost_s_with_the_message_me
         goal = [float(v) for v in text.split("goal in the navigation frame:")[1].split()[:2]]
         cfg = load_config(tmp_path / "emulated.toml").replace(
             watchdog={"device_lost_s": lost_s},
-            loop={"time_limit_s": 90.0, "status_rate_hz": 4.0}, task={"gyro_calibration_s": 1.0})
+            loop={"time_limit_s": 90.0, "status_rate_hz": 4.0},
+            task={"gyro_calibration_s": 1.0},
+        )
         cfg.save(tmp_path / "robot.toml")
-        run = subprocess.Popen([sys.executable, "-m", "ptinav.cli", "run", "--config", str(tmp_path / "robot.toml"),
-                                "--goal", repr(goal[0]), repr(goal[1]), "--out", str(tmp_path / "out")],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+        run = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "ptinav.cli",
+                "run",
+                "--config",
+                str(tmp_path / "robot.toml"),
+                "--goal",
+                repr(goal[0]),
+                repr(goal[1]),
+                "--out",
+                str(tmp_path / "out"),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=ENV,
+        )
         # wait until it drives (the status line says so), then kill the emulator
         err = ""
         deadline = time.monotonic() + 60.0
@@ -383,9 +475,13 @@ def test_a_killed_emulator_ends_the_run_within_device_lost_s_with_the_message_me
 # timing). The test prints the figures docs/robot.md quotes.
 
 #: Flat ground, the goal far ahead, so that the robot is still driving when it is killed.
-LONG = {**FLAT, "name": "long", "description": "flat ground, goal 7 m ahead",
-        "world": {**FLAT["world"], "size": [10.0, 5.0]},
-        "goal": {"xy": [8.5, 2.5], "tolerance": 0.3}}
+LONG = {
+    **FLAT,
+    "name": "long",
+    "description": "flat ground, goal 7 m ahead",
+    "world": {**FLAT["world"], "size": [10.0, 5.0]},
+    "goal": {"xy": [8.5, 2.5], "tolerance": 0.3},
+}
 
 MARGIN_S = 3.0  # generous: the checks hold on two busy cores
 
@@ -405,11 +501,25 @@ def test_a_killed_run_leaves_the_robot_to_the_watchdog_which_brings_it_to_rest(t
     with EmulatedRobot(scn, tmp_path / "ports", tcp_port=None) as world:
         cfg = world.robot_config().replace(loop={"time_limit_s": 60.0, "status_rate_hz": 1.0})
         cfg.save(tmp_path / "robot.toml")
-        proc = subprocess.Popen([sys.executable, "-m", "ptinav.cli", "run", "--config",
-                                 str(tmp_path / "robot.toml"), "--goal", repr(world.goal_nav[0]),
-                                 repr(world.goal_nav[1]), "--out", str(tmp_path / "out")],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                                env=ENV)
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "ptinav.cli",
+                "run",
+                "--config",
+                str(tmp_path / "robot.toml"),
+                "--goal",
+                repr(world.goal_nav[0]),
+                repr(world.goal_nav[1]),
+                "--out",
+                str(tmp_path / "out"),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=ENV,
+        )
         try:
             # driving: the robot's own speed above 0.1 m/s for a second
             moving_since = []
@@ -435,8 +545,8 @@ def test_a_killed_run_leaves_the_robot_to_the_watchdog_which_brings_it_to_rest(t
 
             def at_rest():
                 s = world.snapshot()
-                return world.log.event("watchdog") is not None and s["v"] == 0.0 \
-                    and s["omega"] == 0.0
+                return world.log.event("watchdog") is not None and s["v"] == 0.0 and s["omega"] == 0.0
+
             assert wait_until(at_rest, bound), f"not at rest {bound:.1f} s after the kill"
             time.sleep(0.3)  # it stays there
         finally:
@@ -463,8 +573,10 @@ def test_a_killed_run_leaves_the_robot_to_the_watchdog_which_brings_it_to_rest(t
     x_kill = next(s for s in log.states if s[0] >= t_kill)
     x_rest = next(s for s in states if s[0] >= t_rest)
     blind = math.hypot(x_rest[2] - x_kill[2], x_rest[3] - x_kill[3])
-    print(f"\nkilled at v = {v_kill:.3f} m/s; last client packet {t_kill - event['last_packet']:.3f} s "
-          f"before the kill; watchdog stop {event['t'] - t_kill:.3f} s after it; at rest "
-          f"{t_rest - t_kill:.3f} s after it; {blind:.3f} m driven after the kill "
-          f"(emulator watchdog {wd:g} s, deceleration {decel:g} m/s²)")
+    print(
+        f"\nkilled at v = {v_kill:.3f} m/s; last client packet {t_kill - event['last_packet']:.3f} s "
+        f"before the kill; watchdog stop {event['t'] - t_kill:.3f} s after it; at rest "
+        f"{t_rest - t_kill:.3f} s after it; {blind:.3f} m driven after the kill "
+        f"(emulator watchdog {wd:g} s, deceleration {decel:g} m/s²)"
+    )
     assert blind > 0.0

@@ -32,9 +32,13 @@ def test_bag_holds_the_raw_streams_and_the_commands_as_rosbag2_mcap(fig7_bag):
     with Reader(bag) as reader:
         types = {c.topic: c.msgtype for c in reader.connections}
         counts = {c.topic: c.msgcount for c in reader.connections}
-        assert types == {"/scan": "sensor_msgs/msg/LaserScan", "/imu": "sensor_msgs/msg/Imu",
-                         "/odom": "nav_msgs/msg/Odometry", "/cmd_vel": "geometry_msgs/msg/Twist",
-                         "/goal_pose": "geometry_msgs/msg/PoseStamped"}
+        assert types == {
+            "/scan": "sensor_msgs/msg/LaserScan",
+            "/imu": "sensor_msgs/msg/Imu",
+            "/odom": "nav_msgs/msg/Odometry",
+            "/cmd_vel": "geometry_msgs/msg/Twist",
+            "/goal_pose": "geometry_msgs/msg/PoseStamped",
+        }
         msgs = {t: [] for t in types}
         logs = []
         for conn, log_ns, data in reader.messages():
@@ -43,16 +47,20 @@ def test_bag_holds_the_raw_streams_and_the_commands_as_rosbag2_mcap(fig7_bag):
     assert all(len(msgs[t]) == counts[t] for t in types)
     assert np.all(np.diff(logs) > 0)  # log time: strictly the order the navigator used them
     cycles = len(np.loadtxt(run / "trajectory.csv", delimiter=",", skiprows=1, ndmin=2))
-    assert counts["/cmd_vel"] == cycles                  # one command per cycle
+    assert counts["/cmd_vel"] == cycles  # one command per cycle
     assert 7 * cycles <= counts["/scan"] < 7 * (cycles + 1)
-    sim_s = counts["/scan"] / 75.0                       # 75 Hz scans; gyro 100 Hz, odometry 10 Hz
-    assert counts["/imu"] == pytest.approx(100 * (sim_s + 5.0), rel=0.02)   # + the 5 s calibration
+    sim_s = counts["/scan"] / 75.0  # 75 Hz scans; gyro 100 Hz, odometry 10 Hz
+    assert counts["/imu"] == pytest.approx(100 * (sim_s + 5.0), rel=0.02)  # + the 5 s calibration
     assert counts["/odom"] == pytest.approx(10 * (sim_s + 5.0), rel=0.03)
     assert counts["/goal_pose"] == 1
     scan = msgs["/scan"][100]
     assert len(scan.ranges) == 181 and len(scan.intensities) == 181 and scan.header.frame_id == "laser"
-    assert scan.angle_min == pytest.approx(-math.pi / 2) and scan.angle_increment == pytest.approx(math.pi / 180)
-    assert np.any(scan.intensities > 0) and np.all(np.isfinite(scan.ranges[15:166]) | np.isinf(scan.ranges[15:166]))
+    assert scan.angle_min == pytest.approx(-math.pi / 2) and scan.angle_increment == pytest.approx(
+        math.pi / 180
+    )
+    assert np.any(scan.intensities > 0) and np.all(
+        np.isfinite(scan.ranges[15:166]) | np.isinf(scan.ranges[15:166])
+    )
     stamps = [s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec for s in msgs["/scan"]]
     np.testing.assert_allclose(np.diff(stamps), 1.0 / 75.0, atol=2e-9)
     imu_t = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in msgs["/imu"]]
@@ -68,8 +76,9 @@ def test_replay_of_a_recorded_run_gives_its_commands_bit_for_bit(fig7_bag, tmp_p
     res = replay(bag)
     assert res.from_ptinav and res.reason == "reached"
     assert len(res.commands) == len(res.recorded) > 100
-    assert [(float(v).hex(), float(w).hex()) for v, w in res.commands] == \
-        [(float(v).hex(), float(w).hex()) for v, w in res.recorded]
+    assert [(float(v).hex(), float(w).hex()) for v, w in res.commands] == [
+        (float(v).hex(), float(w).hex()) for v, w in res.recorded
+    ]
     out = tmp_path / "replay"
     assert main(["replay", str(bag), "--out", str(out)]) == 0
     assert "reproduced bit for bit" in capsys.readouterr().out
@@ -96,19 +105,28 @@ def test_replay_of_a_foreign_sqlite3_bag_with_other_topic_names(fig7_bag, tmp_pa
     """A rosbag2 not written by ptinav (sqlite3 storage, its own topic names, no
     ptinav metadata): the task starts at its first message, the goal comes from its goal
     message (odom frame), the defaults' parameters."""
+    from dataclasses import replace
+
     from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
     from ptinav.core import NavigationParams
     from ptinav.ros import codec
     from ptinav.ros.replay import replay
-    from dataclasses import replace
 
     src, _ = fig7_bag
     dst = tmp_path / "foreign"
-    rename = {"/scan": "/front/scan", "/imu": "/imu/data", "/odom": "/wheel/odom", "/goal_pose": "/goal_pose",
-              "/cmd_vel": "/cmd_vel"}
+    rename = {
+        "/scan": "/front/scan",
+        "/imu": "/imu/data",
+        "/odom": "/wheel/odom",
+        "/goal_pose": "/goal_pose",
+        "/cmd_vel": "/cmd_vel",
+    }
     with Reader(src) as r, Writer(dst, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
-        conns = {c.id: w.add_connection(rename[c.topic], c.msgtype, typestore=codec.TYPESTORE) for c in r.connections}
+        conns = {
+            c.id: w.add_connection(rename[c.topic], c.msgtype, typestore=codec.TYPESTORE)
+            for c in r.connections
+        }
         goal = [m for c, t, m in r.messages() if c.topic == "/goal_pose"]
         gconn = next(c for c in r.connections if c.topic == "/goal_pose")
         w.write(conns[gconn.id], 1, goal[0])  # first: the goal, as a planner sends it
@@ -118,7 +136,9 @@ def test_replay_of_a_foreign_sqlite3_bag_with_other_topic_names(fig7_bag, tmp_pa
     assert any(p.suffix == ".db3" for p in dst.iterdir())
     params = NavigationParams()
     params = replace(params, steering=replace(params.steering, goal_tolerance_m=0.21))
-    res = replay(dst, params=params, topics={"scan": "/front/scan", "imu": "/imu/data", "odom": "/wheel/odom"})
+    res = replay(
+        dst, params=params, topics={"scan": "/front/scan", "imu": "/imu/data", "odom": "/wheel/odom"}
+    )
     assert not res.from_ptinav
     assert res.counts["scan"] > 3000 and res.counts["imu"] > 5000 and res.counts["odom"] > 500
     assert res.goal_xy == pytest.approx((13.0, 0.0), abs=0.01)  # G1 from S1, facing +y

@@ -70,11 +70,13 @@ def test_odometry_poses_give_back_the_mean_wheel_travel(left, right):
 
 
 def test_twist_stamped_and_goal_round_trip():
-    m = codec.deserialize(codec.serialize(codec.encode_twist(0.25, -0.5, stamped=True, ns=42)),
-                          codec.TWIST_STAMPED)
+    m = codec.deserialize(
+        codec.serialize(codec.encode_twist(0.25, -0.5, stamped=True, ns=42)), codec.TWIST_STAMPED
+    )
     assert codec.decode_twist(m) == (0.25, -0.5) and codec.stamp_ns(m.header) == 42
-    g = codec.decode_goal(codec.deserialize(codec.serialize(codec.encode_goal(7, 3.0, -2.0, yaw=0.7)),
-                                            codec.POSE_STAMPED))
+    g = codec.decode_goal(
+        codec.deserialize(codec.serialize(codec.encode_goal(7, 3.0, -2.0, yaw=0.7)), codec.POSE_STAMPED)
+    )
     assert (g.frame_id, g.x, g.y, g.stamp_ns) == ("odom", 3.0, -2.0, 7) and g.yaw == pytest.approx(0.7)
 
 
@@ -85,7 +87,10 @@ def _write(tmp_path, text):
 
 
 def test_parameter_file_sets_the_robot_tables_and_the_node_table(tmp_path):
-    p = load_node_params(_write(tmp_path, """
+    p = load_node_params(
+        _write(
+            tmp_path,
+            """
 ptinav:
   ros__parameters:
     use_sim_time: true
@@ -93,22 +98,27 @@ ptinav:
     steering:
       max_speed_mps: 0.3
     watchdog.scan_timeout_s: 0.25
-"""))
+""",
+        )
+    )
     assert p.use_sim_time and p.ros.cmd_vel_stamped and p.ros.scan_topic == "/front/scan"
     assert p.config.navigation_params().steering.max_speed_mps == 0.3
     assert p.config.watchdog_params().scan_timeout_s == 0.25
     assert load_node_params(None).ros.cmd_vel_stamped is False
 
 
-@pytest.mark.parametrize("body,message", [
-    ("ptinav:\n  ros__parameters:\n    steering: {max_speed_mps: -1}\n", r"steering\.max_speed_mps"),
-    ("ptinav:\n  ros__parameters:\n    steering: {no_such: 1}\n", r"steering\.no_such"),
-    ("ptinav:\n  ros__parameters:\n    ros: {cmd_vel_topic: 'a b'}\n", r"ros\.cmd_vel_topic"),
-    ("ptinav:\n  ros__parameters:\n    ros: {colour: red}\n", r"ros\.colour: unknown"),
-    ("ptinav:\n  ros__parameters:\n    lms: {port: /dev/ttyUSB0}\n", r"lms: names a serial device"),
-    ("other:\n  ros__parameters: {}\n", r"no entry for node 'ptinav'"),
-    ("ptinav: [1, 2\n", r"not YAML"),
-])
+@pytest.mark.parametrize(
+    "body,message",
+    [
+        ("ptinav:\n  ros__parameters:\n    steering: {max_speed_mps: -1}\n", r"steering\.max_speed_mps"),
+        ("ptinav:\n  ros__parameters:\n    steering: {no_such: 1}\n", r"steering\.no_such"),
+        ("ptinav:\n  ros__parameters:\n    ros: {cmd_vel_topic: 'a b'}\n", r"ros\.cmd_vel_topic"),
+        ("ptinav:\n  ros__parameters:\n    ros: {colour: red}\n", r"ros\.colour: unknown"),
+        ("ptinav:\n  ros__parameters:\n    lms: {port: /dev/ttyUSB0}\n", r"lms: names a serial device"),
+        ("other:\n  ros__parameters: {}\n", r"no entry for node 'ptinav'"),
+        ("ptinav: [1, 2\n", r"not YAML"),
+    ],
+)
 def test_bad_parameter_file_is_one_line_naming_file_and_key(tmp_path, body, message):
     path = _write(tmp_path, body)
     with pytest.raises(ConfigError, match=message) as info:
@@ -121,16 +131,19 @@ def test_traversability_grid_marks_a_curb_lethal_and_a_ramp_free():
     params = NavigationParams()
     x = np.arange(80) * cs
     elev = np.zeros((60, 80))
-    elev[:, 40:] = 0.12                                    # a 12 cm curb at x = 3.2 m
+    elev[:, 40:] = 0.12  # a 12 cm curb at x = 3.2 m
     ramp = (np.arange(60)[:, None] >= 30) & (np.arange(80)[None, :] < 40)
     elev[ramp] = (np.broadcast_to(x, (60, 80))[ramp]) / 12.0 * 0.5  # a 1:24 slope, rising with x
-    cells = {"i": np.repeat(np.arange(80)[None, :], 60, 0).ravel(),
-             "j": np.repeat(np.arange(60)[:, None], 80, 1).ravel(),
-             "elevation": elev.ravel(), "certainty": np.full(4800, 10, np.uint8)}
+    cells = {
+        "i": np.repeat(np.arange(80)[None, :], 60, 0).ravel(),
+        "j": np.repeat(np.arange(60)[:, None], 80, 1).ravel(),
+        "elevation": elev.ravel(),
+        "certainty": np.full(4800, 10, np.uint8),
+    }
     g = grids.map_grid(cells, cs, 4)
     v = grids.traversability_values(g, params)
     pad = 4
-    assert v[pad + 10, pad + 40] == 100 and v[pad + 10, pad + 39] == 100   # the curb's cells
-    assert 0 <= v[pad + 10, pad + 20] <= 5                                  # flat street
-    assert 0 < v[pad + 45, pad + 20] < 100                                  # on the slope: a cost
-    assert v[0, 0] == -1                                                    # the margin: unknown
+    assert v[pad + 10, pad + 40] == 100 and v[pad + 10, pad + 39] == 100  # the curb's cells
+    assert 0 <= v[pad + 10, pad + 20] <= 5  # flat street
+    assert 0 < v[pad + 45, pad + 20] < 100  # on the slope: a cost
+    assert v[0, 0] == -1  # the margin: unknown

@@ -22,20 +22,27 @@ from ptinav.sim import load_scenario, scenario_from_dict  # noqa: E402
 
 K_PERIOD_S = 7.0 / 75.0
 
-FLAT = {"name": "flat", "description": "flat ground, goal 8 m ahead",
-        "world": {"size": [12.0, 5.0], "resolution": 0.02, "roughness": 0.003, "seed": 3},
-        "start": {"xy": [1.0, 2.5], "yaw": 0.0}, "goal": {"xy": [9.0, 2.5], "tolerance": 0.3},
-        "limits": {"time": 60.0}}
+FLAT = {
+    "name": "flat",
+    "description": "flat ground, goal 8 m ahead",
+    "world": {"size": [12.0, 5.0], "resolution": 0.02, "roughness": 0.003, "seed": 3},
+    "start": {"xy": [1.0, 2.5], "yaw": 0.0},
+    "goal": {"xy": [9.0, 2.5], "tolerance": 0.3},
+    "limits": {"time": 60.0},
+}
 
 
 def _node_params(**loop):
     from ptinav.ros.params import node_params_from_dict
 
-    return node_params_from_dict({
-        "use_sim_time": True,
-        "ros": {"cmd_vel_stamped": True, "sensor_qos": "reliable", "map_period_s": 0.5},
-        "steering": {"goal_tolerance_m": 0.3},  # the scenario's; the navigator stops at 0.7 × it
-        "loop": {"status_rate_hz": 0.0, **loop}})  # the gyro calibrates for 5 s, as in ptinav sim
+    return node_params_from_dict(
+        {
+            "use_sim_time": True,
+            "ros": {"cmd_vel_stamped": True, "sensor_qos": "reliable", "map_period_s": 0.5},
+            "steering": {"goal_tolerance_m": 0.3},  # the scenario's; the navigator stops at 0.7 × it
+            "loop": {"status_rate_hz": 0.0, **loop},
+        }
+    )  # the gyro calibrates for 5 s, as in ptinav sim
 
 
 class _Listener:
@@ -52,11 +59,19 @@ class _Listener:
         self.node = Node("ptinav_test_listener", context=ctx)
         self.latest, self.count, self.diagnostics = {}, {}, []
         for topic, (msgtype, latched) in topics.items():
-            qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+            qos = QoSProfile(
+                depth=1,
+                reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+            )
             self.count[topic] = 0
-            self.node.create_subscription(message_class(msgtype), topic,
-                                          lambda data, t=topic, m=msgtype: self._on(t, m, data), qos, raw=True)
+            self.node.create_subscription(
+                message_class(msgtype),
+                topic,
+                lambda data, t=topic, m=msgtype: self._on(t, m, data),
+                qos,
+                raw=True,
+            )
         self.ex = SingleThreadedExecutor(context=ctx)
         self.ex.add_node(self.node)
         self._run = True
@@ -126,10 +141,15 @@ def test_node_drives_the_simulated_robot_to_the_fig7_goal_and_maps_curbs_not_ram
     scn = load_scenario("fig7")
     node, bridge, th = _start(ros_context, scn, _node_params())
     start = bridge.robot.true_pose  # at rest on the 3 mm roughness: tilted by about 1°
-    out = _Listener(ros_context, {"traversability": (codec.OCCUPANCY_GRID, True),
-                                  "elevation": (codec.POINT_CLOUD2, True),
-                                  "pti_histogram": (codec.MARKER_ARRAY, False),
-                                  "/diagnostics": (codec.DIAGNOSTIC_ARRAY, False)})
+    out = _Listener(
+        ros_context,
+        {
+            "traversability": (codec.OCCUPANCY_GRID, True),
+            "elevation": (codec.POINT_CLOUD2, True),
+            "pti_histogram": (codec.MARKER_ARRAY, False),
+            "/diagnostics": (codec.DIAGNOSTIC_ARRAY, False),
+        },
+    )
     try:
         res = bridge.run(done=lambda: bool(node.results))
         th.join(10.0)
@@ -168,7 +188,11 @@ def test_node_drives_the_simulated_robot_to_the_fig7_goal_and_maps_curbs_not_ram
     assert street + 0.05 < sidewalk < plaza - 0.05, (street, sidewalk, plaza)
     # the PTI histogram, its valley and heading; the diagnostics
     markers = out.latest.get("pti_histogram")
-    assert markers is not None and [m.ns for m in markers.markers][1:] == ["pti_histogram", "pti_valley", "pti_heading"]
+    assert markers is not None and [m.ns for m in markers.markers][1:] == [
+        "pti_histogram",
+        "pti_valley",
+        "pti_heading",
+    ]
     assert len(markers.markers[1].points) == 2 * node.nav_params.histogram.sectors
     assert out.count["/diagnostics"] >= 10  # once a simulated second
     during = [d.status[0] for d in out.diagnostics if any(kv.key == "cycles" for kv in d.status[0].values)]
@@ -223,9 +247,13 @@ def test_no_scan_for_200_ms_zeroes_cmd_vel_within_one_cycle(ros_context):
     try:
         # simulated time stands still, once the node could know the scan is late, until a
         # zero command comes: how soon the node answers in real time cannot matter
-        res = bridge.run(time_s=t_silent + 3.0, silent_scans=silent,
-                         hold_for_stop=lambda t: last_scan_end["t"] is not None
-                         and last_scan_end["t"] + timeout < t < t_silent + 0.5)
+        res = bridge.run(
+            time_s=t_silent + 3.0,
+            silent_scans=silent,
+            hold_for_stop=lambda t: (
+                last_scan_end["t"] is not None and last_scan_end["t"] + timeout < t < t_silent + 0.5
+            ),
+        )
     finally:
         _stop(node, bridge, th)
     t_last = last_scan_end["t"]
@@ -264,8 +292,12 @@ def test_ptinav_ros_refuses_a_bad_parameter_file_in_one_line(tmp_path):
 
     bad = tmp_path / "p.yaml"
     bad.write_text("ptinav:\n  ros__parameters:\n    limits: {max_speed_mps: 9}\n")
-    r = subprocess.run([sys.executable, "-m", "ptinav.cli", "ros", "--params-file", str(bad)],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "ptinav.cli", "ros", "--params-file", str(bad)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2
     last = r.stderr.strip().splitlines()[-1]  # (an editable install may print its rebuild first)
     assert "Traceback" not in r.stderr
@@ -287,14 +319,23 @@ def test_ptinav_ros_process_sends_zero_when_terminated(ros_context, tmp_path):
 
     got = []
     node = Node("ptinav_test_cmd", context=ros_context)
-    sub = node.create_subscription(message_class(codec.TWIST), "cmd_vel",
-                             lambda d: got.append(codec.decode_twist(codec.deserialize(d, codec.TWIST))), 10,
-                             raw=True)
+    sub = node.create_subscription(
+        message_class(codec.TWIST),
+        "cmd_vel",
+        lambda d: got.append(codec.decode_twist(codec.deserialize(d, codec.TWIST))),
+        10,
+        raw=True,
+    )
     ex = SingleThreadedExecutor(context=ros_context)
     ex.add_node(node)
     env = dict(os.environ)  # the fixture's domain and discovery range
-    proc = subprocess.Popen([sys.executable, "-m", "ptinav.cli", "ros"], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ptinav.cli", "ros"],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         end = time.monotonic() + 60.0
         while time.monotonic() < end and not sub.get_publisher_count():
@@ -327,7 +368,7 @@ def test_a_signal_caught_while_a_task_ends_stops_the_node(ros_context, monkeypat
     class EndsAsSignalled(node_mod.NavigationLoop):
         def run(self):
             self.request_stop("terminated")  # what the loop's handler does with the signal
-            return self.result("reached")    # the task had reached its goal all the same
+            return self.result("reached")  # the task had reached its goal all the same
 
     monkeypatch.setattr(node_mod, "NavigationLoop", EndsAsSignalled)
     n = node_mod.PtinavNode(_node_params(), context=ros_context, log=lambda line: None)

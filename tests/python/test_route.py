@@ -18,20 +18,31 @@ import pytest
 from ptinav.benchmark import run_benchmark
 from ptinav.config import config_from_toml
 from ptinav.core import ClearanceParams, NavigationParams, RouteParams
+from ptinav.nav.navigator import TaskParams
 from ptinav.sim import load_scenario
 from ptinav.sim.families import FAMILIES, make_world
-from ptinav.nav.navigator import TaskParams
 from ptinav.sim.run import run_simulation
 
 #: The navigator the benchmark measures with the route (docs/benchmark.md).
 ROUTED = NavigationParams(
     clearance=ClearanceParams(enabled=True, require_seen_under_body=True, seen_half_width_m=0.08),
-    route=RouteParams(enabled=True))
+    route=RouteParams(enabled=True),
+)
 
 
-@pytest.mark.parametrize("field, value", [("cell_factor", 0), ("unknown_cost", 0.5), ("lookahead_m", math.nan),
-                                          ("max_extent_m", 1e9), ("give_up_s", -1.0), ("enabled", "yes"),
-                                          ("max_step_m", 0.0), ("ramp_slope_deg", 90.0)])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("cell_factor", 0),
+        ("unknown_cost", 0.5),
+        ("lookahead_m", math.nan),
+        ("max_extent_m", 1e9),
+        ("give_up_s", -1.0),
+        ("enabled", "yes"),
+        ("max_step_m", 0.0),
+        ("ramp_slope_deg", 90.0),
+    ],
+)
 def test_impossible_parameters_name_their_field(field, value):
     with pytest.raises(ValueError, match=field):
         RouteParams(**{field: value})
@@ -63,8 +74,12 @@ def test_an_unreachable_goal_ends_in_the_routes_give_up():
     # The goal's sidewalk has no ramp. Once the robot has seen the curb and the walls, no
     # way is left: it stops and gives up by the route's rule, before the time limit (the
     # simulator's own rules are set out of reach).
-    r = run_simulation(load_scenario("unreachable"), params=ROUTED, keep_records=True,
-                       task=TaskParams(give_up_s=1e6, blocked_give_up_s=1e6))
+    r = run_simulation(
+        load_scenario("unreachable"),
+        params=ROUTED,
+        keep_records=True,
+        task=TaskParams(give_up_s=1e6, blocked_give_up_s=1e6),
+    )
     assert not (r.collided or r.stalled or r.tipped), r.verdict
     assert r.gave_up and not r.timed_out and not r.reached_goal, r.verdict
     last = r.records[-1]
@@ -73,8 +88,12 @@ def test_an_unreachable_goal_ends_in_the_routes_give_up():
 
 
 def test_the_route_is_off_unless_enabled():
-    r = run_simulation(load_scenario("fig7"), params=replace(ROUTED, route=RouteParams(enabled=False)),
-                       keep_records=True, task=TaskParams(give_up_s=5.0))
+    r = run_simulation(
+        load_scenario("fig7"),
+        params=replace(ROUTED, route=RouteParams(enabled=False)),
+        keep_records=True,
+        task=TaskParams(give_up_s=5.0),
+    )
     assert all(rec.route["plan_cells"] == 0 for rec in r.records)
 
 
@@ -83,7 +102,10 @@ def test_a_fixed_subset_of_the_benchmark_ends_safely():
     # draws them): no run may collide, stall or tip. Reaching the goal is the
     # benchmark's measure, not this test's.
     run = run_benchmark(2 * len(FAMILIES), root_seed=0, jobs=2, params=ROUTED)
-    unsafe = [(row["family"], row["world_seed"], row["outcome"], row["event"]) for row in run.rows
-              if row["outcome"] in ("collided", "stalled", "tipped", "error")]
+    unsafe = [
+        (row["family"], row["world_seed"], row["outcome"], row["event"])
+        for row in run.rows
+        if row["outcome"] in ("collided", "stalled", "tipped", "error")
+    ]
     assert not unsafe
     assert {row["family"] for row in run.rows} == set(FAMILIES)

@@ -5,8 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 from hypothesis.extra import numpy as hnp
 
 from ptinav.core import (
@@ -45,6 +44,7 @@ def mixed_pixel_scan():
 
 
 # --- contract (docs/conventions.md) ------------------------------------------------
+
 
 def test_floor_ranges_lie_on_the_floor():
     r, beta = floor_ranges()
@@ -111,11 +111,11 @@ def test_valid_accepts_integer_flags():
 def test_wider_gate_and_longer_segments_change_the_labels():
     r = np.array([2.0, 1.0, 2.09])  # at δ = 60°: ζ = 0.09² / 18.25e-4 = 4.44 (see docs)
     assert np.array_equal(segment_scan(r, [1, 1, 1], math.radians(60)), [-1, -1, -1])
-    assert np.array_equal(segment_scan(r, [1, 1, 1], math.radians(60), SegmenterParams(gate=4.5)),
-                          [0, 0, 0])
+    assert np.array_equal(segment_scan(r, [1, 1, 1], math.radians(60), SegmenterParams(gate=4.5)), [0, 0, 0])
     r, _ = floor_ranges()
-    assert np.all(segment_scan(r[:4], np.ones(4, bool), STEP, SegmenterParams(min_segment_points=5))
-                  == LABEL_ISOLATED)
+    assert np.all(
+        segment_scan(r[:4], np.ones(4, bool), STEP, SegmenterParams(min_segment_points=5)) == LABEL_ISOLATED
+    )
 
 
 def test_defaults_are_the_spec_values():
@@ -132,44 +132,58 @@ def test_empty_scan():
 
 # --- argument errors ------------------------------------------------------------------
 
-@pytest.mark.parametrize("call, name", [
-    (lambda: segment_scan(np.ones((3, 2)), np.ones(3, bool), STEP), "ranges"),
-    (lambda: segment_scan(["a", "b"], [1, 1], STEP), "ranges"),
-    (lambda: segment_scan(np.ones(3), np.ones(4, bool), STEP), "valid"),
-    (lambda: segment_scan(np.ones(3), np.ones(3), STEP), "valid"),
-    (lambda: segment_scan(np.ones(3), None, STEP), "valid"),
-    (lambda: segment_scan(np.ones(3), np.ones(3, bool), 0.0), "angular_step"),
-    (lambda: segment_scan(np.ones(3), np.ones(3, bool), math.pi / 2), "angular_step"),
-    (lambda: segment_scan(np.ones(3), np.ones(3, bool), float("nan")), "angular_step"),
-    (lambda: segment_scan(np.ones(3), np.ones(3, bool), "1deg"), "angular_step"),
-    (lambda: segment_scan(np.ones(3), np.ones(3, bool), STEP, MixedPixelParams()), "params"),
-    (lambda: filter_mixed_pixels(np.ones(3), np.ones(2), np.ones(3, bool), STEP), "reflectivity"),
-    (lambda: filter_mixed_pixels(np.ones(3), [1, np.nan, 1], np.ones(3, bool), STEP), "reflectivity"),
-    (lambda: filter_mixed_pixels(np.ones(3), np.ones(3), np.ones(3, bool), STEP,
-                                 SegmenterParams()), "params"),
-    (lambda: filter_mixed_pixels(np.ones(3), np.ones(3), np.ones(3, bool), STEP,
-                                 segmenter=MixedPixelParams()), "segmenter"),
-    (lambda: preprocess_scan(np.ones(3), np.ones(3), np.ones(3, bool), STEP, mixed_pixel=3), "mixed_pixel"),
-    (lambda: SegmenterParams(range_sigma_m=0.0), "range_sigma_m"),
-    (lambda: SegmenterParams(process_sigma_m=-1e-3), "process_sigma_m"),
-    (lambda: SegmenterParams(gate=float("inf")), "gate"),
-    (lambda: SegmenterParams(min_segment_points=2), "min_segment_points"),
-    (lambda: SegmenterParams(min_segment_points=3.5), "min_segment_points"),
-    (lambda: SegmenterParams(min_segment_points=True), "min_segment_points"),
-    (lambda: MixedPixelParams(reflectivity_threshold=-1.0), "reflectivity_threshold"),
-    (lambda: MixedPixelParams(reflectivity_threshold="high"), "reflectivity_threshold"),
-    (lambda: MixedPixelParams(use_segment_mean=1), "use_segment_mean"),
-    (lambda: MixedPixelParams(mixed_run_max_points=-1), "mixed_run_max_points"),
-    (lambda: MixedPixelParams(mixed_run_max_points=2.5), "mixed_run_max_points"),
-    (lambda: MixedPixelParams(mixed_run_max_points=True), "mixed_run_max_points"),
-    (lambda: MixedPixelParams(mixed_run_max_points=181), "mixed_run_max_points"),
-])
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda: segment_scan(np.ones((3, 2)), np.ones(3, bool), STEP), "ranges"),
+        (lambda: segment_scan(["a", "b"], [1, 1], STEP), "ranges"),
+        (lambda: segment_scan(np.ones(3), np.ones(4, bool), STEP), "valid"),
+        (lambda: segment_scan(np.ones(3), np.ones(3), STEP), "valid"),
+        (lambda: segment_scan(np.ones(3), None, STEP), "valid"),
+        (lambda: segment_scan(np.ones(3), np.ones(3, bool), 0.0), "angular_step"),
+        (lambda: segment_scan(np.ones(3), np.ones(3, bool), math.pi / 2), "angular_step"),
+        (lambda: segment_scan(np.ones(3), np.ones(3, bool), float("nan")), "angular_step"),
+        (lambda: segment_scan(np.ones(3), np.ones(3, bool), "1deg"), "angular_step"),
+        (lambda: segment_scan(np.ones(3), np.ones(3, bool), STEP, MixedPixelParams()), "params"),
+        (lambda: filter_mixed_pixels(np.ones(3), np.ones(2), np.ones(3, bool), STEP), "reflectivity"),
+        (lambda: filter_mixed_pixels(np.ones(3), [1, np.nan, 1], np.ones(3, bool), STEP), "reflectivity"),
+        (
+            lambda: filter_mixed_pixels(np.ones(3), np.ones(3), np.ones(3, bool), STEP, SegmenterParams()),
+            "params",
+        ),
+        (
+            lambda: filter_mixed_pixels(
+                np.ones(3), np.ones(3), np.ones(3, bool), STEP, segmenter=MixedPixelParams()
+            ),
+            "segmenter",
+        ),
+        (
+            lambda: preprocess_scan(np.ones(3), np.ones(3), np.ones(3, bool), STEP, mixed_pixel=3),
+            "mixed_pixel",
+        ),
+        (lambda: SegmenterParams(range_sigma_m=0.0), "range_sigma_m"),
+        (lambda: SegmenterParams(process_sigma_m=-1e-3), "process_sigma_m"),
+        (lambda: SegmenterParams(gate=float("inf")), "gate"),
+        (lambda: SegmenterParams(min_segment_points=2), "min_segment_points"),
+        (lambda: SegmenterParams(min_segment_points=3.5), "min_segment_points"),
+        (lambda: SegmenterParams(min_segment_points=True), "min_segment_points"),
+        (lambda: MixedPixelParams(reflectivity_threshold=-1.0), "reflectivity_threshold"),
+        (lambda: MixedPixelParams(reflectivity_threshold="high"), "reflectivity_threshold"),
+        (lambda: MixedPixelParams(use_segment_mean=1), "use_segment_mean"),
+        (lambda: MixedPixelParams(mixed_run_max_points=-1), "mixed_run_max_points"),
+        (lambda: MixedPixelParams(mixed_run_max_points=2.5), "mixed_run_max_points"),
+        (lambda: MixedPixelParams(mixed_run_max_points=True), "mixed_run_max_points"),
+        (lambda: MixedPixelParams(mixed_run_max_points=181), "mixed_run_max_points"),
+    ],
+)
 def test_bad_arguments_are_value_errors_naming_the_argument(call, name):
     with pytest.raises(ValueError, match=name):
         call()
 
 
 # --- properties of arbitrary scans -----------------------------------------------------
+
 
 def nearest_segment(labels, i, step):
     """Walk from i over isolated returns; the segment index reached, or None at a gap or
@@ -190,8 +204,7 @@ def segment_mean(labels, refl, s):
 def expected_keep(labels, refl, threshold):
     keep = labels != LABEL_INVALID
     for i in np.flatnonzero(labels == LABEL_ISOLATED):
-        sides = [s for s in (nearest_segment(labels, i, -1), nearest_segment(labels, i, +1))
-                 if s is not None]
+        sides = [s for s in (nearest_segment(labels, i, -1), nearest_segment(labels, i, +1)) if s is not None]
         if sides and all(abs(refl[i] - segment_mean(labels, refl, s)) > threshold for s in sides):
             keep[i] = False
     return keep
@@ -201,10 +214,13 @@ near_line = st.sampled_from([2.0, 2.0001, 2.0002, 2.0003])  # a near-line at sma
 range_values = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True, width=64),
     st.floats(min_value=0.5, max_value=3.0),
-    near_line, near_line, near_line,
+    near_line,
+    near_line,
+    near_line,
 )
-reflectivity_values = st.one_of(st.floats(min_value=0.0, max_value=255.0),
-                                st.sampled_from([100.0, 120.0, 200.0]))
+reflectivity_values = st.one_of(
+    st.floats(min_value=0.0, max_value=255.0), st.sampled_from([100.0, 120.0, 200.0])
+)
 
 
 @st.composite
@@ -213,8 +229,11 @@ def scans(draw):
     ranges = draw(hnp.arrays(np.float64, n, elements=range_values))
     valid = draw(hnp.arrays(np.bool_, n, elements=st.sampled_from([True, True, True, False])))
     refl = draw(hnp.arrays(np.float64, n, elements=reflectivity_values))
-    step = draw(st.one_of(st.sampled_from([math.radians(0.5), math.radians(1.0)]),
-                          st.floats(min_value=1e-3, max_value=1.5)))
+    step = draw(
+        st.one_of(
+            st.sampled_from([math.radians(0.5), math.radians(1.0)]), st.floats(min_value=1e-3, max_value=1.5)
+        )
+    )
     return ranges, valid, refl, step
 
 
@@ -223,8 +242,9 @@ def scans(draw):
 def test_any_scan_gets_consistent_labels_and_keep_mask(scan, threshold):
     ranges, valid, refl, step = scan
     n = len(ranges)
-    out = preprocess_scan(ranges, refl, valid, step,
-                          mixed_pixel=MixedPixelParams(reflectivity_threshold=threshold))
+    out = preprocess_scan(
+        ranges, refl, valid, step, mixed_pixel=MixedPixelParams(reflectivity_threshold=threshold)
+    )
     labels, keep = out.labels, out.keep
     assert labels.dtype == np.int32 and labels.shape == (n,)
     assert keep.dtype == np.bool_ and keep.shape == (n,)
@@ -256,4 +276,5 @@ def test_any_scan_gets_consistent_labels_and_keep_mask(scan, threshold):
     assert np.array_equal(segment_scan(ranges, valid, step), labels)
     assert np.array_equal(
         filter_mixed_pixels(ranges, refl, valid, step, MixedPixelParams(reflectivity_threshold=threshold)),
-        keep)
+        keep,
+    )

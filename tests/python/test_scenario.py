@@ -5,11 +5,22 @@ import copy
 import math
 
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
-from ptinav.sim import (Box, Bumps, Goal, Limits, Ramp, Scenario, ScenarioError, Start, World,
-                        bundled_scenarios, load_scenario, scenario_from_dict)
+from ptinav.sim import (
+    Box,
+    Bumps,
+    Goal,
+    Limits,
+    Ramp,
+    Scenario,
+    ScenarioError,
+    Start,
+    World,
+    bundled_scenarios,
+    load_scenario,
+    scenario_from_dict,
+)
 
 BUNDLED = ("boxes", "fig7", "fig8", "indoor", "unreachable")
 
@@ -24,8 +35,7 @@ def minimal() -> dict:
         "features": [
             {"kind": "box", "center": [5.0, 6.0], "size": [10.0, 2.0], "height": 0.12},
             {"kind": "ramp", "center": [3.0, 4.5], "size": [1.44, 1.5], "yaw": 90.0, "rise": 0.12},
-            {"kind": "bumps", "center": [5.0, 2.0], "size": [4.0, 2.0], "amplitude": 0.02,
-             "wavelength": 0.8},
+            {"kind": "bumps", "center": [5.0, 2.0], "size": [4.0, 2.0], "amplitude": 0.02, "wavelength": 0.8},
         ],
     }
 
@@ -80,31 +90,34 @@ def _mutated(path, value):
     return d
 
 
-@pytest.mark.parametrize("path, value, message", [
-    (("features", 2, "size"), [4.0, -2.0], "features[2].size: must be two positive numbers"),
-    (("features", 0, "size"), [1.0], "features[0].size: must be two positive numbers"),
-    (("features", 0, "op"), "min", "features[0].op:"),
-    (("features", 1, "kind"), "pyramid", "features[1].kind:"),
-    (("features", 1, "rise"), KeyError, "features[1].rise: is required"),
-    (("features", 0, "height"), "tall", "features[0].height:"),
-    (("features", 0, "colour"), "red", "features[0].colour: unknown key"),
-    (("features", 2, "wavelength"), 0.0, "features[2].wavelength:"),
-    (("features", 0, "reflectivity"), 1.5, "features[0].reflectivity:"),
-    (("world", "resolution"), 0.5, "world.resolution:"),
-    (("world", "size"), [10.0, float("inf")], "world.size: must be two positive numbers"),
-    (("world", "reflectivity"), -0.1, "world.reflectivity:"),
-    (("world", "seed"), True, "world.seed:"),
-    (("world", "colour"), 1, "world.colour: unknown key"),
-    (("start", "xy"), [11.0, 1.0], "start.xy:"),
-    (("start", "yaw"), "north", "start.yaw:"),
-    (("goal", "tolerance"), 0.0, "goal.tolerance:"),
-    (("limits", "time"), -1.0, "limits.time:"),
-    (("limits",), KeyError, "limits: is required"),
-    (("extra",), 1, "extra: unknown key"),
-    (("lidar",), {"range_noise_std_m": -1.0}, "lidar.range_noise_std_m:"),
-    (("lidar",), {"beams": 361}, "lidar.beams: unknown key"),
-    (("robot",), {"max_step_m": 0.0}, "robot.max_step_m:"),
-])
+@pytest.mark.parametrize(
+    "path, value, message",
+    [
+        (("features", 2, "size"), [4.0, -2.0], "features[2].size: must be two positive numbers"),
+        (("features", 0, "size"), [1.0], "features[0].size: must be two positive numbers"),
+        (("features", 0, "op"), "min", "features[0].op:"),
+        (("features", 1, "kind"), "pyramid", "features[1].kind:"),
+        (("features", 1, "rise"), KeyError, "features[1].rise: is required"),
+        (("features", 0, "height"), "tall", "features[0].height:"),
+        (("features", 0, "colour"), "red", "features[0].colour: unknown key"),
+        (("features", 2, "wavelength"), 0.0, "features[2].wavelength:"),
+        (("features", 0, "reflectivity"), 1.5, "features[0].reflectivity:"),
+        (("world", "resolution"), 0.5, "world.resolution:"),
+        (("world", "size"), [10.0, float("inf")], "world.size: must be two positive numbers"),
+        (("world", "reflectivity"), -0.1, "world.reflectivity:"),
+        (("world", "seed"), True, "world.seed:"),
+        (("world", "colour"), 1, "world.colour: unknown key"),
+        (("start", "xy"), [11.0, 1.0], "start.xy:"),
+        (("start", "yaw"), "north", "start.yaw:"),
+        (("goal", "tolerance"), 0.0, "goal.tolerance:"),
+        (("limits", "time"), -1.0, "limits.time:"),
+        (("limits",), KeyError, "limits: is required"),
+        (("extra",), 1, "extra: unknown key"),
+        (("lidar",), {"range_noise_std_m": -1.0}, "lidar.range_noise_std_m:"),
+        (("lidar",), {"beams": 361}, "lidar.beams: unknown key"),
+        (("robot",), {"max_step_m": 0.0}, "robot.max_step_m:"),
+    ],
+)
 def test_impossible_values_and_unknown_keys_are_errors_that_name_the_key(path, value, message):
     with pytest.raises(ScenarioError) as info:
         scenario_from_dict(_mutated(path, value))
@@ -118,8 +131,13 @@ def test_the_python_api_validates_too():
     with pytest.raises(ScenarioError, match=r"^op:"):
         Ramp(center=(1.0, 1.0), size=(1.0, 1.0), rise=0.1, op="xor")
     with pytest.raises(ScenarioError, match=r"^goal.xy:"):
-        Scenario(name="x", world=World(size=(5.0, 5.0)), start=Start((1.0, 1.0)),
-                 goal=Goal((6.0, 1.0)), limits=Limits(10.0))
+        Scenario(
+            name="x",
+            world=World(size=(5.0, 5.0)),
+            start=Start((1.0, 1.0)),
+            goal=Goal((6.0, 1.0)),
+            limits=Limits(10.0),
+        )
 
 
 def test_a_world_too_large_for_the_raster_is_an_error_naming_size():
@@ -147,17 +165,28 @@ def test_name_defaults_to_the_file_stem(tmp_path):
 
 def test_scenario_built_in_code_round_trips_through_toml(tmp_path):
     scn = Scenario(
-        name="api", description='quotes " and ünïcode',
-        world=World(size=(12.0, 9.0), resolution=0.01, roughness=0.002, reflectivity=0.4, seed=3,
-                    roughness_length=0.15),
-        start=Start(xy=(1.0, 2.0), yaw_deg=33.5), goal=Goal(xy=(11.0, 8.0), tolerance=0.25),
+        name="api",
+        description='quotes " and ünïcode',
+        world=World(
+            size=(12.0, 9.0),
+            resolution=0.01,
+            roughness=0.002,
+            reflectivity=0.4,
+            seed=3,
+            roughness_length=0.15,
+        ),
+        start=Start(xy=(1.0, 2.0), yaw_deg=33.5),
+        goal=Goal(xy=(11.0, 8.0), tolerance=0.25),
         limits=Limits(time_s=99.5),
-        features=(Box(center=(6.0, 8.0), size=(12.0, 2.0), height=0.12, reflectivity=0.6),
-                  Ramp(center=(3.0, 6.3), size=(1.4, 1.5), rise=0.12, base=0.0, yaw_deg=90.0),
-                  Bumps(center=(6.0, 3.0), size=(4.0, 3.0), amplitude=0.02, wavelength=0.7,
-                        op="add", seed=11),
-                  Box(center=(8.0, 3.0), size=(1.0, 1.0), height=-0.05, op="set", yaw_deg=12.0)),
-        lidar={"range_noise_std_m": 0.005, "quantize_mm": False}, robot={"max_step_m": 0.02})
+        features=(
+            Box(center=(6.0, 8.0), size=(12.0, 2.0), height=0.12, reflectivity=0.6),
+            Ramp(center=(3.0, 6.3), size=(1.4, 1.5), rise=0.12, base=0.0, yaw_deg=90.0),
+            Bumps(center=(6.0, 3.0), size=(4.0, 3.0), amplitude=0.02, wavelength=0.7, op="add", seed=11),
+            Box(center=(8.0, 3.0), size=(1.0, 1.0), height=-0.05, op="set", yaw_deg=12.0),
+        ),
+        lidar={"range_noise_std_m": 0.005, "quantize_mm": False},
+        robot={"max_step_m": 0.02},
+    )
     path = scn.save(tmp_path / "api.toml")
     back = load_scenario(path)
     assert back == scn
@@ -182,13 +211,36 @@ height = st.floats(min_value=-1.0, max_value=3.0, allow_nan=False)
 op = st.sampled_from(["max", "set", "add"])
 refl = st.one_of(st.none(), st.floats(min_value=0.0, max_value=1.0))
 feature = st.one_of(
-    st.builds(Box, center=st.tuples(coord, coord), size=st.tuples(length, length), height=height,
-              yaw_deg=angle, op=op, reflectivity=refl),
-    st.builds(Ramp, center=st.tuples(coord, coord), size=st.tuples(length, length), rise=height,
-              base=height, yaw_deg=angle, op=op, reflectivity=refl),
-    st.builds(Bumps, center=st.tuples(coord, coord), size=st.tuples(length, length),
-              amplitude=st.floats(min_value=0.0, max_value=0.1), wavelength=length, yaw_deg=angle,
-              op=op, reflectivity=refl, seed=st.one_of(st.none(), st.integers(0, 2**31))),
+    st.builds(
+        Box,
+        center=st.tuples(coord, coord),
+        size=st.tuples(length, length),
+        height=height,
+        yaw_deg=angle,
+        op=op,
+        reflectivity=refl,
+    ),
+    st.builds(
+        Ramp,
+        center=st.tuples(coord, coord),
+        size=st.tuples(length, length),
+        rise=height,
+        base=height,
+        yaw_deg=angle,
+        op=op,
+        reflectivity=refl,
+    ),
+    st.builds(
+        Bumps,
+        center=st.tuples(coord, coord),
+        size=st.tuples(length, length),
+        amplitude=st.floats(min_value=0.0, max_value=0.1),
+        wavelength=length,
+        yaw_deg=angle,
+        op=op,
+        reflectivity=refl,
+        seed=st.one_of(st.none(), st.integers(0, 2**31)),
+    ),
 )
 
 
@@ -197,6 +249,12 @@ feature = st.one_of(
 def test_any_valid_scenario_round_trips_through_toml(features, yaw, seed):
     import tomllib
 
-    scn = Scenario(name="h", world=World(size=(20.0, 20.0), seed=seed), start=Start((1.0, 1.0), yaw),
-                   goal=Goal((19.0, 19.0)), limits=Limits(10.0), features=tuple(features))
+    scn = Scenario(
+        name="h",
+        world=World(size=(20.0, 20.0), seed=seed),
+        start=Start((1.0, 1.0), yaw),
+        goal=Goal((19.0, 19.0)),
+        limits=Limits(10.0),
+        features=tuple(features),
+    )
     assert scenario_from_dict(tomllib.loads(scn.to_toml())) == scn

@@ -28,8 +28,14 @@ from ptinav.sim import load_scenario
 from ptinav.sim.run import TRAJECTORY_COLUMNS, run_simulation
 
 SEEDS = (1, 2, 3, 4, 5)
-CASES = [("fig7", "polar"), ("fig8", "polar"), ("fig8", "conventional"), ("indoor", "polar"),
-         ("boxes", "polar"), ("unreachable", "polar")]
+CASES = [
+    ("fig7", "polar"),
+    ("fig8", "polar"),
+    ("fig8", "conventional"),
+    ("indoor", "polar"),
+    ("boxes", "polar"),
+    ("unreachable", "polar"),
+]
 AXLE_HEIGHT = 0.0975  # body origin above the ground [m] (195 mm wheels)
 COL = {name: i for i, name in enumerate(TRAJECTORY_COLUMNS)}
 
@@ -37,9 +43,12 @@ COL = {name: i for i, name in enumerate(TRAJECTORY_COLUMNS)}
 def _run(job):
     name, ti, seed = job
     r = run_simulation(load_scenario(name), ti_mode=ti, seed=seed)
-    return job, {"metrics": r.metrics(), "trajectory": r.trajectory(),
-                 "blocked": np.array([rec.blocked for rec in r.records], dtype=bool),
-                 "limit": r.scenario.limits.time_s}
+    return job, {
+        "metrics": r.metrics(),
+        "trajectory": r.trajectory(),
+        "blocked": np.array([rec.blocked for rec in r.records], dtype=bool),
+        "limit": r.scenario.limits.time_s,
+    }
 
 
 @pytest.fixture(scope="module")
@@ -72,6 +81,7 @@ def _safe(m):
 
 # --- fig7 -------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("seed", SEEDS)
 def test_fig7_avoids_the_curbs_and_climbs_both_ramps_to_the_goal(runs, seed):
     res = runs[("fig7", "polar", seed)]
@@ -93,6 +103,7 @@ def test_fig7_avoids_the_curbs_and_climbs_both_ramps_to_the_goal(runs, seed):
 
 
 # --- fig8 -------------------------------------------------------------------------------
+
 
 def _ramp_legs(traj):
     """(median yaw [deg], rows) of each leg driven on the ramp (5.3 < y < 12.8, v > 0.05)."""
@@ -146,6 +157,7 @@ def test_fig8_conventional_blocks_every_uphill_direction_and_stops_safely(runs, 
 
 # --- indoor, boxes ----------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("seed", SEEDS)
 def test_indoor_crosses_the_threshold_and_takes_the_wheelchair_ramp_onto_the_stage(runs, seed):
     res = runs[("indoor", "polar", seed)]
@@ -179,6 +191,7 @@ def test_boxes_course_is_run_safely_down_the_valley_and_up_the_ramp(runs, seed):
 
 # --- unreachable ------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("seed", SEEDS)
 def test_unreachable_goal_ends_in_a_safe_stop_and_a_reported_failure(runs, seed):
     res = runs[("unreachable", "polar", seed)]
@@ -204,6 +217,7 @@ def test_unreachable_makes_the_cli_exit_with_status_1(tmp_path):
 
 # --- determinism ------------------------------------------------------------------------
 
+
 def test_the_same_seed_gives_the_same_trajectory_and_another_seed_another(runs):
     a = runs[("indoor", "polar", 1)]["trajectory"]
     b = runs["repeat"]["trajectory"]
@@ -214,9 +228,17 @@ def test_the_same_seed_gives_the_same_trajectory_and_another_seed_another(runs):
 
 # --- the loop's own parameters ----------------------------------------------------------
 
-@pytest.mark.parametrize("field, value", [("goal_margin", 0.0), ("give_up_s", -1.0),
-                                          ("level_start", 1), ("gyro_calibration_s", -0.1),
-                                          ("gyro_calibration_s", math.inf)])
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("goal_margin", 0.0),
+        ("give_up_s", -1.0),
+        ("level_start", 1),
+        ("gyro_calibration_s", -0.1),
+        ("gyro_calibration_s", math.inf),
+    ],
+)
 def test_loop_params_reject_impossible_values_naming_the_field(field, value):
     from ptinav.nav.navigator import TaskParams
 

@@ -12,7 +12,7 @@ def test_central_beam_hits_ground_at_analytic_range():
     mt = MountParams()
     a = mt.tilt_rad
     z0 = mt.bracket_z_m + math.cos(a) * mt.receiver_z_m  # receiver height above the axle
-    rng = z0 / math.sin(a)                                # ground at the axle's height
+    rng = z0 / math.sin(a)  # ground at the axle's height
     pts = scan_to_points([rng], [0.0])
     assert pts.shape == (1, 3)
     assert pts[0, 2] == pytest.approx(0.0, abs=1e-12)

@@ -25,10 +25,22 @@ from ptinav.sim.scenario import Limits
 
 # (time_s, cycles, path_length_m, true x, y, z, roll, pitch, yaw, estimated x, y, yaw,
 #  v_cmd, omega_cmd) after the last cycle.
-FIG7_SEED1_12S = (12.466666666666846, 75, 2.284449406052713, 8.00813712274472, 3.7841449354731003,
-                  0.09174067249987794, -0.006952362620511631, 0.03635245925879621, 1.4455138091725812,
-                  8.008021639972501, 3.7856937161212345, 1.4473829936834635, 0.1469322964211846,
-                  -0.14212923508178843)
+FIG7_SEED1_12S = (
+    12.466666666666846,
+    75,
+    2.284449406052713,
+    8.00813712274472,
+    3.7841449354731003,
+    0.09174067249987794,
+    -0.006952362620511631,
+    0.03635245925879621,
+    1.4455138091725812,
+    8.008021639972501,
+    3.7856937161212345,
+    1.4473829936834635,
+    0.1469322964211846,
+    -0.14212923508178843,
+)
 
 
 def test_fig7_first_12_s_match_the_values_computed_before_the_speed_work():
@@ -36,8 +48,22 @@ def test_fig7_first_12_s_match_the_values_computed_before_the_speed_work():
     r = run_simulation(replace(scn, limits=Limits(time_s=12.0)), seed=1, keep_records=True)
     last = r.records[-1]
     p, e = last.true_pose, last.estimated_pose
-    got = (r.time_s, r.cycles, r.path_length_m, p.x, p.y, p.z, p.roll, p.pitch, p.yaw, e.x, e.y,
-           e.yaw, last.v_cmd, last.omega_cmd)
+    got = (
+        r.time_s,
+        r.cycles,
+        r.path_length_m,
+        p.x,
+        p.y,
+        p.z,
+        p.roll,
+        p.pitch,
+        p.yaw,
+        e.x,
+        e.y,
+        e.yaw,
+        last.v_cmd,
+        last.omega_cmd,
+    )
     # A relative 1e-9: room for another platform's last-bit rounding in its maths library,
     # far below what one changed millimetre of range does to the estimate.
     assert got == pytest.approx(FIG7_SEED1_12S, rel=1e-9, abs=1e-12)

@@ -8,8 +8,19 @@ import numpy as np
 import pytest
 
 from ptinav.core import MountParams, Pose, scan_to_points
-from ptinav.sim import (LMS_NO_ECHO_MM, Box, Goal, Limits, Lms200Model, Lms200Params, Scenario, Start,
-                        Terrain, World, lms_bearings)
+from ptinav.sim import (
+    LMS_NO_ECHO_MM,
+    Box,
+    Goal,
+    Limits,
+    Lms200Model,
+    Lms200Params,
+    Scenario,
+    Start,
+    Terrain,
+    World,
+    lms_bearings,
+)
 
 MOUNT = MountParams()
 EXACT = Lms200Params(range_noise_std_m=0.0, footprint_rays=1, quantize_mm=False)
@@ -19,12 +30,24 @@ AXLE = 0.0975  # body origin above the ground [m]
 def receiver_height(mount=MOUNT, ground=0.0):
     """Receiver above the ground for a level robot: g+h + p·cos α − b·sin α + axle height."""
     a = mount.tilt_rad
-    return AXLE + mount.bracket_z_m + mount.receiver_z_m * math.cos(a) - mount.receiver_x_m * math.sin(a) - ground
+    return (
+        AXLE
+        + mount.bracket_z_m
+        + mount.receiver_z_m * math.cos(a)
+        - mount.receiver_x_m * math.sin(a)
+        - ground
+    )
 
 
 def scene(*features, size=(20.0, 12.0), res=0.02, **world):
-    scn = Scenario(name="t", world=World(size=size, resolution=res, **world), start=Start((1.0, 1.0)),
-                   goal=Goal((2.0, 2.0)), limits=Limits(10.0), features=tuple(features))
+    scn = Scenario(
+        name="t",
+        world=World(size=size, resolution=res, **world),
+        start=Start((1.0, 1.0)),
+        goal=Goal((2.0, 2.0)),
+        limits=Limits(10.0),
+        features=tuple(features),
+    )
     return Terrain.from_scenario(scn)
 
 
@@ -85,12 +108,12 @@ def test_the_central_beam_hits_a_curb_face_at_the_analytic_range():
     pose = Pose(1.86, 6.0, AXLE, 0.0, 0.0, 0.0)
     scan = Lms200Model(t, params=EXACT, seed=0).scan(pose)
     a = MOUNT.tilt_rad
-    x0 = 1.86 + MOUNT.bracket_x_m + MOUNT.receiver_z_m * math.sin(a)   # receiver x
+    x0 = 1.86 + MOUNT.bracket_x_m + MOUNT.receiver_z_m * math.sin(a)  # receiver x
     z0 = receiver_height()
     # Ray: z = z0 − tan α·(x − x0); meets z_face where the two lines cross.
     k = 0.12 / 0.02
     x_hit = (z0 + math.tan(a) * x0 + k * 4.26) / (k + math.tan(a))
-    assert 0.0 < z0 - math.tan(a) * (x_hit - x0) < 0.12                 # on the face
+    assert 0.0 < z0 - math.tan(a) * (x_hit - x0) < 0.12  # on the face
     assert scan.ranges[90] == pytest.approx((x_hit - x0) / math.cos(a), abs=1e-6)
     # Without the curb the same beam would have reached the ground 2.6 m out.
     assert scan.ranges[90] < receiver_height() / math.sin(a) - 0.1
@@ -117,7 +140,7 @@ def test_flat_ground_reflectivity_follows_the_material_and_the_incidence_angle()
     for material in (0.3, 0.8):
         t = scene(size=(10.0, 10.0), reflectivity=material)
         scan = Lms200Model(t, params=EXACT, seed=0).scan(Pose(5.0, 5.0, AXLE, 0.0, 0.0, 0.0))
-        incidence = math.pi / 2 - MOUNT.tilt_rad              # the central beam meets the ground at 10°
+        incidence = math.pi / 2 - MOUNT.tilt_rad  # the central beam meets the ground at 10°
         want = round(255 * material * math.cos(incidence) ** EXACT.incidence_exponent)
         assert int(scan.reflectivity[90]) == want
 
@@ -199,8 +222,11 @@ def test_casting_only_some_beams_gives_the_same_returns_for_those_and_no_echo_el
     # A moving, pitching, turning robot before a curb, a wall to its right: the central beams 15 … 165 cast
     # on their own (between the poses of their own first and last beams) equal the full
     # scan's, the noise included (same seed, same draws); the others read "no echo".
-    t = scene(Box(center=(10.0, 9.0), size=(20.0, 6.0), height=0.12),
-              Box(center=(10.5, 3.0), size=(0.2, 6.0), height=1.0), roughness=0.003)  # a wall on the right
+    t = scene(
+        Box(center=(10.0, 9.0), size=(20.0, 6.0), height=0.12),
+        Box(center=(10.5, 3.0), size=(0.2, 6.0), height=1.0),
+        roughness=0.003,
+    )  # a wall on the right
     first = Pose(8.0, 3.0, AXLE, 0.02, -0.03, 1.3)
     last = Pose(8.01, 3.02, AXLE, 0.025, -0.02, 1.35)
     full = Lms200Model(t, seed=3).scan(first, 0.0, last)
@@ -234,36 +260,61 @@ def _reference_scan(lidar, pose, t, pose_end):
     path (one call for casting and the device side) must reproduce bit for bit."""
     from ptinav import _core
     from ptinav.sim.lidar import LMS_N_BEAMS, pose_between
+
     end = pose_end
     if lidar._cast is not None:
         lo, hi = lidar._cast
-        pose, end = (pose_between(pose, end, lo / (LMS_N_BEAMS - 1)),
-                     pose_between(pose, end, hi / (LMS_N_BEAMS - 1)))
-    r, e, echo, mixed, _ = _core.sim_cast_scan(lidar.terrain._native, pose._native(), end._native(),
-                                               lidar._native_mount, lidar._bearing_list,
-                                               lidar._native_params)
+        pose, end = (
+            pose_between(pose, end, lo / (LMS_N_BEAMS - 1)),
+            pose_between(pose, end, hi / (LMS_N_BEAMS - 1)),
+        )
+    r, e, echo, mixed, _ = _core.sim_cast_scan(
+        lidar.terrain._native,
+        pose._native(),
+        end._native(),
+        lidar._native_mount,
+        lidar._bearing_list,
+        lidar._native_params,
+    )
     if lidar._cast is not None:
         r, e, echo, mixed = lidar._scatter(r, e, echo, mixed)
     return lidar._measure(float(t), r, e, echo, mixed)
 
 
-@pytest.mark.parametrize("params, cast", [
-    (Lms200Params(), (15, 165)), (Lms200Params(), None),
-    (Lms200Params(quantize_mm=False, max_range_m=4.0, range_noise_std_m=0.05), (0, 120)),
-])
+@pytest.mark.parametrize(
+    "params, cast",
+    [
+        (Lms200Params(), (15, 165)),
+        (Lms200Params(), None),
+        (Lms200Params(quantize_mm=False, max_range_m=4.0, range_noise_std_m=0.05), (0, 120)),
+    ],
+)
 def test_the_native_device_model_matches_the_numpy_one(params, cast):
-    scn = Scenario(name="t", world=World(size=(10.0, 8.0), roughness=0.003, seed=4),
-                   start=Start((2.0, 4.0)), goal=Goal((8.0, 4.0)), limits=Limits(10.0),
-                   features=(Box(center=(4.0, 4.0), size=(0.4, 0.5), height=0.3, reflectivity=0.9),
-                             Box(center=(6.5, 4.0), size=(3.0, 8.0), height=0.12)))
+    scn = Scenario(
+        name="t",
+        world=World(size=(10.0, 8.0), roughness=0.003, seed=4),
+        start=Start((2.0, 4.0)),
+        goal=Goal((8.0, 4.0)),
+        limits=Limits(10.0),
+        features=(
+            Box(center=(4.0, 4.0), size=(0.4, 0.5), height=0.3, reflectivity=0.9),
+            Box(center=(6.5, 4.0), size=(3.0, 8.0), height=0.12),
+        ),
+    )
     ground = Terrain.from_scenario(scn)
     fast = Lms200Model(ground, params=params, seed=9, cast_beams=cast)
     slow = Lms200Model(ground, params=params, seed=9, cast_beams=cast)
     rng = np.random.default_rng(2)
     seen = np.zeros(3, dtype=bool)  # valid, not valid, mixed: all cases met
     for _ in range(40):
-        a = Pose(rng.uniform(1.0, 3.0), rng.uniform(2.0, 6.0), 0.0975, rng.normal(0, 0.03),
-                 rng.normal(0, 0.03), rng.uniform(-0.6, 0.6))
+        a = Pose(
+            rng.uniform(1.0, 3.0),
+            rng.uniform(2.0, 6.0),
+            0.0975,
+            rng.normal(0, 0.03),
+            rng.normal(0, 0.03),
+            rng.uniform(-0.6, 0.6),
+        )
         b = Pose(a.x + 0.01, a.y, a.z, a.roll, a.pitch, a.yaw + 0.01)
         got, want = fast.scan(a, 1.5, pose_end=b), _reference_scan(slow, a, 1.5, b)
         for name in ("ranges", "reflectivity", "valid", "range_mm", "true_ranges", "mixed", "noise"):
@@ -286,8 +337,11 @@ def test_runs_of_mixed_pixels_seen_across_an_open_ramp_side_are_removed():
     from ptinav.core import MixedPixelParams, preprocess_scan
     from ptinav.sim import Ramp
 
-    t = scene(Ramp(center=(3.83, 7.79), size=(4.69, 2.9), rise=1.31, yaw_deg=90.0, reflectivity=0.55),
-              size=(7.6, 13.4), reflectivity=0.45)
+    t = scene(
+        Ramp(center=(3.83, 7.79), size=(4.69, 2.9), rise=1.31, yaw_deg=90.0, reflectivity=0.55),
+        size=(7.6, 13.4),
+        reflectivity=0.45,
+    )
     start = Pose(1.4, 7.7, AXLE, 0.0, 0.0, math.radians(-88.0))
 
     def high_returns_on_the_foot(mixed_run_max_points):
@@ -298,8 +352,9 @@ def test_runs_of_mixed_pixels_seen_across_an_open_ramp_side_are_removed():
             for pitch in (0.0, 0.01):
                 pose = replace(start, y=float(y), pitch=pitch)
                 s = lidar.scan(pose)
-                keep = preprocess_scan(s.ranges, s.reflectivity, s.valid, math.radians(1.0),
-                                       mixed_pixel=params).keep
+                keep = preprocess_scan(
+                    s.ranges, s.reflectivity, s.valid, math.radians(1.0), mixed_pixel=params
+                ).keep
                 pts = scan_to_points(s.ranges[keep], lms_bearings()[keep], pose, MOUNT)
                 foot = (pts[:, 0] > 2.45) & (pts[:, 0] < 5.2) & (pts[:, 1] > 4.8) & (pts[:, 1] < 5.6)
                 h = np.array([t.height(x, y) for x, y in pts[foot, :2]])

@@ -16,9 +16,14 @@ QUIET = dict(slip_noise_m_sqrt_m=0.0, gyro_noise_density=0.0, gyro_bias_std_rad_
 
 
 def terrain(*features, size=(12.0, 6.0), res=0.02, roughness=0.0):
-    scn = Scenario(name="t", world=World(size=size, resolution=res, roughness=roughness),
-                   start=Start((1.0, 1.0)), goal=Goal((2.0, 2.0)), limits=Limits(10.0),
-                   features=tuple(features))
+    scn = Scenario(
+        name="t",
+        world=World(size=size, resolution=res, roughness=roughness),
+        start=Start((1.0, 1.0)),
+        goal=Goal((2.0, 2.0)),
+        limits=Limits(10.0),
+        features=tuple(features),
+    )
     return Terrain.from_scenario(scn)
 
 
@@ -31,7 +36,7 @@ def drive(robot, v, omega, seconds, dt=0.02):
 
 def test_straight_drive_at_constant_speed_covers_v_times_t():
     robot = P3dxModel(Terrain.flat((12.0, 6.0)), (1.0, 3.0), 0.0, P3dxParams(**QUIET))
-    drive(robot, 0.4, 0.0, 2.0)                          # 0.4 m/s reached after 1.33 s
+    drive(robot, 0.4, 0.0, 2.0)  # 0.4 m/s reached after 1.33 s
     assert robot.v == pytest.approx(0.4)
     x0 = robot.true_pose.x
     drive(robot, 0.4, 0.0, 5.0)
@@ -72,14 +77,14 @@ def test_an_emergency_stop_brakes_at_its_own_deceleration_and_overrides_the_comm
     # stopping distance v²/2a, within one substep's travel
     p1 = hard.true_pose
     travel = math.hypot(p1.x - p0.x, p1.y - p0.y)
-    assert travel == pytest.approx(0.4 ** 2 / (2 * p.estop_decel_m_s2), abs=0.4 * p.max_substep_s)
+    assert travel == pytest.approx(0.4**2 / (2 * p.estop_decel_m_s2), abs=0.4 * p.max_substep_s)
     normal.step(0.0, 0.0, 0.3)
     assert normal.v == pytest.approx(0.4 - p.accel_m_s2 * 0.3)  # a plain stop is gentler
 
 
 def test_turning_in_place_turns_by_omega_times_t_and_stays_put():
     robot = P3dxModel(Terrain.flat((12.0, 6.0)), (6.0, 3.0), 0.0, P3dxParams(**QUIET))
-    drive(robot, 0.0, 0.5, 1.0)                          # ramp-up: 100°/s² reaches 0.5 rad/s in 0.29 s
+    drive(robot, 0.0, 0.5, 1.0)  # ramp-up: 100°/s² reaches 0.5 rad/s in 0.29 s
     yaw0 = robot.true_pose.yaw
     drive(robot, 0.0, 0.5, 2.0)
     p = robot.true_pose
@@ -90,14 +95,16 @@ def test_turning_in_place_turns_by_omega_times_t_and_stays_put():
 def test_climbing_a_ramp_pitches_the_nose_up_negative_and_lifts_the_axle():
     slope = math.radians(10.0)
     rise = 4.0 * math.tan(slope)
-    t = terrain(Ramp(center=(6.0, 3.0), size=(4.0, 4.0), rise=rise, base=0.0),
-                Box(center=(10.0, 3.0), size=(4.0, 6.0), height=rise))
+    t = terrain(
+        Ramp(center=(6.0, 3.0), size=(4.0, 4.0), rise=rise, base=0.0),
+        Box(center=(10.0, 3.0), size=(4.0, 6.0), height=rise),
+    )
     robot = P3dxModel(t, (2.0, 3.0), 0.0, P3dxParams(**QUIET))
-    drive(robot, 0.4, 0.0, 10.0)                         # well onto the ramp (x ≈ 5.7)
+    drive(robot, 0.4, 0.0, 10.0)  # well onto the ramp (x ≈ 5.7)
     p = robot.true_pose
     assert 4.6 < p.x < 7.5
     assert not (robot.collided or robot.stalled or robot.tipped)
-    assert p.pitch == pytest.approx(-slope, abs=math.radians(0.1))   # REP-103: nose up < 0
+    assert p.pitch == pytest.approx(-slope, abs=math.radians(0.1))  # REP-103: nose up < 0
     assert p.roll == pytest.approx(0.0, abs=1e-6)
     # The axle sits a wheel radius above the slope, along its normal.
     assert p.z - t.height(p.x, p.y) == pytest.approx(R_WHEEL / math.cos(slope), abs=1e-3)
@@ -108,9 +115,10 @@ def test_climbing_a_ramp_pitches_the_nose_up_negative_and_lifts_the_axle():
 
 def test_attitude_on_a_side_slope_matches_the_plane_roll_and_pitch_of_spec_6():
     slope = math.radians(12.0)
-    t = terrain(Ramp(center=(6.0, 3.0), size=(6.0, 10.0), rise=6.0 * math.tan(slope), yaw_deg=90.0),
-                size=(12.0, 10.0))
-    n = np.array([0.0, -math.sin(slope), math.cos(slope)])   # the ramp rises along +y
+    t = terrain(
+        Ramp(center=(6.0, 3.0), size=(6.0, 10.0), rise=6.0 * math.tan(slope), yaw_deg=90.0), size=(12.0, 10.0)
+    )
+    n = np.array([0.0, -math.sin(slope), math.cos(slope)])  # the ramp rises along +y
     for yaw in (0.0, 0.7, 2.0, 4.0):
         robot = P3dxModel(t, (6.0, 3.0), yaw, P3dxParams(**QUIET))
         f = np.array([math.cos(yaw), math.sin(yaw), 0.0])
@@ -121,17 +129,17 @@ def test_attitude_on_a_side_slope_matches_the_plane_roll_and_pitch_of_spec_6():
 
 
 def test_a_12cm_curb_is_a_collision_that_stops_the_robot():
-    t = terrain(Box(center=(9.0, 3.0), size=(6.0, 6.0), height=0.12))   # curb face at x = 6
+    t = terrain(Box(center=(9.0, 3.0), size=(6.0, 6.0), height=0.12))  # curb face at x = 6
     robot = P3dxModel(t, (2.0, 3.0), 0.0, P3dxParams(**QUIET))
     drive(robot, 0.5, 0.0, 20.0)
     assert robot.collided and not robot.stalled and not robot.tipped
     assert "collided" in robot.event
     p = robot.true_pose
-    assert p.x + robot.params.body_front_m < 6.0 + 0.01   # stopped at the curb, not on it
+    assert p.x + robot.params.body_front_m < 6.0 + 0.01  # stopped at the curb, not on it
     assert robot.v == 0.0
-    out = robot.step(0.5, 0.0, 1.0)                       # halted for good
+    out = robot.step(0.5, 0.0, 1.0)  # halted for good
     assert out.pose.x == p.x and out.collided
-    assert out.gyro.t.size == 100                         # the sensors keep running
+    assert out.gyro.t.size == 100  # the sensors keep running
 
 
 def test_a_2cm_step_is_climbed_and_a_3cm_step_stops_a_wheel():
@@ -145,7 +153,7 @@ def test_a_2cm_step_is_climbed_and_a_3cm_step_stops_a_wheel():
             assert robot.true_pose.z == pytest.approx(R_WHEEL + step, abs=1e-6)
         else:
             assert robot.collided
-            assert "wheel" in robot.event     # the wheel rule, not the body (clearance 6 cm)
+            assert "wheel" in robot.event  # the wheel rule, not the body (clearance 6 cm)
             assert robot.true_pose.x < 6.0
 
 
@@ -159,17 +167,22 @@ def test_a_20_degree_ramp_stalls_the_robot():
     # It stops where the grade under its body reaches 14°: partly on the ramp.
     assert 5.0 < robot.true_pose.x < 5.6
     # A 12° ramp is climbed.
-    ok = P3dxModel(terrain(Ramp(center=(7.0, 3.0), size=(4.0, 4.0), rise=4.0 * math.tan(math.radians(12.0)))),
-                   (3.0, 3.0), 0.0, P3dxParams(**QUIET))
+    ok = P3dxModel(
+        terrain(Ramp(center=(7.0, 3.0), size=(4.0, 4.0), rise=4.0 * math.tan(math.radians(12.0)))),
+        (3.0, 3.0),
+        0.0,
+        P3dxParams(**QUIET),
+    )
     drive(ok, 0.3, 0.0, 20.0)
     assert not ok.stalled and ok.true_pose.x > 7.0
 
 
 def test_driving_across_a_30_degree_side_slope_tips_the_robot():
     slope = math.radians(30.0)
-    t = terrain(Ramp(center=(6.0, 3.0), size=(6.0, 12.0), rise=6.0 * math.tan(slope), yaw_deg=90.0),
-                size=(12.0, 10.0))
-    robot = P3dxModel(t, (3.0, 3.0), 0.0, P3dxParams(**QUIET))   # along the contour
+    t = terrain(
+        Ramp(center=(6.0, 3.0), size=(6.0, 12.0), rise=6.0 * math.tan(slope), yaw_deg=90.0), size=(12.0, 10.0)
+    )
+    robot = P3dxModel(t, (3.0, 3.0), 0.0, P3dxParams(**QUIET))  # along the contour
     assert abs(robot.true_pose.roll) == pytest.approx(slope, abs=math.radians(0.2))
     robot.step(0.2, 0.0, 0.1)
     assert robot.tipped and "tipped" in robot.event
@@ -229,15 +242,18 @@ def test_gyro_rates_are_body_frame_and_integrate_to_the_true_attitude():
         for w in out.gyro.rates:
             a = np.linalg.norm(w) * 0.01
             k = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]]) * 0.01
-            r = r @ (np.eye(3) + (math.sin(a) / a if a else 1.0) * k
-                     + ((1 - math.cos(a)) / a**2 if a else 0.5) * k @ k)
+            r = r @ (
+                np.eye(3)
+                + (math.sin(a) / a if a else 1.0) * k
+                + ((1 - math.cos(a)) / a**2 if a else 0.5) * k @ k
+            )
             turned += w[2] * 0.01
     p = robot.true_pose
-    assert not robot.collided and abs(p.pitch) > 0.01        # it did get onto the ramp
+    assert not robot.collided and abs(p.pitch) > 0.01  # it did get onto the ramp
     roll, pitch, yaw = euler_from_rotation(r)
     assert (roll, pitch) == pytest.approx((p.roll, p.pitch), abs=1e-6)
     assert math.remainder(yaw - p.yaw, 2 * math.pi) == pytest.approx(0.0, abs=1e-6)
-    assert turned > 0.4                                        # left turn: +z rate (REP-103)
+    assert turned > 0.4  # left turn: +z rate (REP-103)
 
 
 def test_gyro_samples_are_period_means_so_the_attitude_does_not_walk_on_rough_ground():
@@ -249,25 +265,28 @@ def test_gyro_samples_are_period_means_so_the_attitude_does_not_walk_on_rough_gr
     from ptinav.core import PoseEstimator
     from ptinav.sim import Bumps
 
-    t = terrain(Bumps(center=(6.0, 3.0), size=(10.0, 5.0), amplitude=0.03, wavelength=0.8),
-                size=(12.0, 6.0), roughness=0.003)
+    t = terrain(
+        Bumps(center=(6.0, 3.0), size=(10.0, 5.0), amplitude=0.03, wavelength=0.8),
+        size=(12.0, 6.0),
+        roughness=0.003,
+    )
     robot = P3dxModel(t, (2.0, 3.0), 0.0, P3dxParams(**QUIET))
-    est = PoseEstimator(pose=Pose(0.0, 0.0, 0.0, robot.true_pose.roll, robot.true_pose.pitch, 0.0),
-                        t=robot.t)
+    est = PoseEstimator(pose=Pose(0.0, 0.0, 0.0, robot.true_pose.roll, robot.true_pose.pitch, 0.0), t=robot.t)
     yaw0 = robot.true_pose.yaw
     worst = 0.0
-    for i in range(1500):                       # 20 s of LMS periods, weaving over the bumps
+    for i in range(1500):  # 20 s of LMS periods, weaving over the bumps
         out = robot.step(0.3, 0.5 if (i // 75) % 2 else -0.5, 1.0 / 75.0)
         est.add_gyro_samples(out.gyro.t, out.gyro.rates)
         est.add_encoder_samples(out.encoders.t, np.zeros(out.encoders.t.size), np.zeros(out.encoders.t.size))
-    for _ in range(60):                         # stop: the rates fall to 0, no sample lag
+    for _ in range(60):  # stop: the rates fall to 0, no sample lag
         out = robot.step(0.0, 0.0, 1.0 / 75.0)
         est.add_gyro_samples(out.gyro.t, out.gyro.rates)
         est.add_encoder_samples(out.encoders.t, np.zeros(out.encoders.t.size), np.zeros(out.encoders.t.size))
     assert not robot.collided and robot.true_body_rates is not None
     p, e = robot.true_pose, est.pose_at(out.gyro.t[-1])
-    worst = max(abs(e.roll - p.roll), abs(e.pitch - p.pitch),
-                abs(math.remainder(e.yaw + yaw0 - p.yaw, 2 * math.pi)))
+    worst = max(
+        abs(e.roll - p.roll), abs(e.pitch - p.pitch), abs(math.remainder(e.yaw + yaw0 - p.yaw, 2 * math.pi))
+    )
     assert worst < math.radians(0.05)
 
 
@@ -281,7 +300,7 @@ def test_bad_arguments_are_value_errors_naming_them():
     flat = Terrain.flat((6.0, 4.0))
     with pytest.raises(ValueError, match="start_xy"):
         P3dxModel(flat, (10.0, 2.0), 0.0)
-    with pytest.raises(ValueError, match="start_xy"):   # a box under the body
+    with pytest.raises(ValueError, match="start_xy"):  # a box under the body
         P3dxModel(terrain(Box(center=(3.1, 3.0), size=(0.2, 0.2), height=0.3)), (3.0, 3.0), 0.0)
     robot = P3dxModel(flat, (3.0, 2.0), 0.0)
     with pytest.raises(ValueError, match="dt"):
@@ -295,6 +314,7 @@ def test_bad_arguments_are_value_errors_naming_them():
 
 
 # --- the C++ contact model against the NumPy formulation it replaced -------------------
+
 
 def _reference_settle(robot, x, y, yaw, v_left, v_right, roll_guess, pitch_guess, check_body=True):
     """The contact model as NumPy code (docs/simulator.md, "P3-DX model"): the C++ one must
@@ -316,8 +336,9 @@ def _reference_settle(robot, x, y, yaw, v_left, v_right, roll_guess, pitch_guess
         return {"problem": "a wheel left the terrain", "z": 0.0, "roll": 0.0, "pitch": 0.0, "grade": 0.0}
     grade = math.atan(float(np.dot(robot._grade_xc, heights[n_rim:])))
     centre_z, problem = [], None
-    for j, (vel, name) in enumerate(zip((v_left, v_right, 0.5 * (v_left + v_right)),
-                                        ("left wheel", "right wheel", "caster"))):
+    for j, (vel, name) in enumerate(
+        zip((v_left, v_right, 0.5 * (v_left + v_right)), ("left wheel", "right wheel", "caster"))
+    ):
         sl = robot._slices[j]
         seg = lift[sl]
         k = int(seg.argmax())
@@ -347,8 +368,9 @@ def _reference_settle(robot, x, y, yaw, v_left, v_right, roll_guess, pitch_guess
             state["problem"] = "collided: the body left the terrain"
         elif (hb > body[2]).any():
             k = int(np.argmax(hb - body[2]))
-            state["problem"] = (f"collided: the body touches the terrain at ({body[0, k]:.2f}, "
-                                f"{body[1, k]:.2f})")
+            state["problem"] = (
+                f"collided: the body touches the terrain at ({body[0, k]:.2f}, {body[1, k]:.2f})"
+            )
     return state
 
 
@@ -362,10 +384,12 @@ def _fma_blas() -> bool:
 
 
 def test_the_contact_model_matches_its_numpy_formulation():
-    ground = terrain(Ramp(center=(4.0, 3.0), size=(2.0, 3.0), rise=0.2),
-                     Box(center=(7.0, 3.0), size=(1.0, 6.0), height=0.04),
-                     Box(center=(9.0, 2.0), size=(0.4, 0.4), height=0.3, yaw_deg=30.0),
-                     roughness=0.004)
+    ground = terrain(
+        Ramp(center=(4.0, 3.0), size=(2.0, 3.0), rise=0.2),
+        Box(center=(7.0, 3.0), size=(1.0, 6.0), height=0.04),
+        Box(center=(9.0, 2.0), size=(0.4, 0.4), height=0.3, yaw_deg=30.0),
+        roughness=0.004,
+    )
     robot = P3dxModel(ground, (1.0, 3.0), 0.0, P3dxParams(**QUIET))
     rng = np.random.default_rng(11)
     exact = _fma_blas()
@@ -386,13 +410,18 @@ def test_the_contact_model_matches_its_numpy_formulation():
                 else:
                     assert got[key] == pytest.approx(want[key], rel=1e-12, abs=1e-12), key
     # The sample covers free poses and every kind of problem.
-    assert {"none", "a wheel left the terrain", "collided: the body left the terrain",
-            "collided: the body touches the terrain"} <= seen
+    assert {
+        "none",
+        "a wheel left the terrain",
+        "collided: the body left the terrain",
+        "collided: the body touches the terrain",
+    } <= seen
     assert any("step up" in k for k in seen) and any("drop" in k for k in seen)
 
 
 def test_body_rates_match_the_rotation_log():
     from ptinav import _core
+
     rng = np.random.default_rng(3)
     exact = _fma_blas()
     for _ in range(2000):

@@ -5,8 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from ptinav import _core, core
 
@@ -64,9 +63,17 @@ def test_find_valleys_joins_a_run_through_sector_zero():
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.tuples(st.lists(st.floats(0.0, 5e5), min_size=72, max_size=72),
-                          st.floats(0.01, 0.3), st.floats(-math.pi, math.pi)),
-                min_size=1, max_size=15))
+@given(
+    st.lists(
+        st.tuples(
+            st.lists(st.floats(0.0, 5e5), min_size=72, max_size=72),
+            st.floats(0.01, 0.3),
+            st.floats(-math.pi, math.pi),
+        ),
+        min_size=1,
+        max_size=15,
+    )
+)
 def test_commands_never_exceed_the_limits(steps):
     s = core.Steering()
     p = s.params
@@ -92,16 +99,32 @@ def test_reset_forgets_the_previous_command():
     assert c.v_mps == pytest.approx(s.params.max_accel_mps2 * 0.1)
 
 
-@pytest.mark.parametrize("field, value", [("target_weight", 4.0), ("threshold_high", 1.0),
-                                          ("sectors", 0), ("sectors", 7.5), ("max_speed_mps", float("nan")),
-                                          ("turn_in_place_rad", 4.0), ("blocked_turn_rate_radps", 10.0)])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("target_weight", 4.0),
+        ("threshold_high", 1.0),
+        ("sectors", 0),
+        ("sectors", 7.5),
+        ("max_speed_mps", float("nan")),
+        ("turn_in_place_rad", 4.0),
+        ("blocked_turn_rate_radps", 10.0),
+    ],
+)
 def test_invalid_parameters_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         core.SteeringParams(**{field: value})
 
 
-@pytest.mark.parametrize("h, dt, match", [(np.zeros(36), 0.1, "h"), (np.full(72, -1.0), 0.1, "h"),
-                                          (np.full(72, np.nan), 0.1, "h"), (np.zeros(72), 0.0, "dt")])
+@pytest.mark.parametrize(
+    "h, dt, match",
+    [
+        (np.zeros(36), 0.1, "h"),
+        (np.full(72, -1.0), 0.1, "h"),
+        (np.full(72, np.nan), 0.1, "h"),
+        (np.zeros(72), 0.0, "dt"),
+    ],
+)
 def test_bad_step_arguments_are_value_errors(h, dt, match):
     with pytest.raises(ValueError, match=match):
         core.Steering().step(h, pose(), 1.0, 1.0, dt)

@@ -6,13 +6,32 @@ import math
 import numpy as np
 import pytest
 
-from ptinav.sim import (Box, Bumps, Goal, Limits, P3dxModel, Ramp, Scenario, Start, Terrain, World,
-                        generate_urban_scenario, load_scenario, rasterize)
+from ptinav.sim import (
+    Box,
+    Bumps,
+    Goal,
+    Limits,
+    P3dxModel,
+    Ramp,
+    Scenario,
+    Start,
+    Terrain,
+    World,
+    generate_urban_scenario,
+    load_scenario,
+    rasterize,
+)
 
 
 def world_with(*features, size=(6.0, 4.0), res=0.02, **world):
-    return Scenario(name="t", world=World(size=size, resolution=res, **world), start=Start((0.5, 0.5)),
-                    goal=Goal((5.5, 3.5)), limits=Limits(10.0), features=tuple(features))
+    return Scenario(
+        name="t",
+        world=World(size=size, resolution=res, **world),
+        start=Start((0.5, 0.5)),
+        goal=Goal((5.5, 3.5)),
+        limits=Limits(10.0),
+        features=tuple(features),
+    )
 
 
 def test_raster_covers_the_world_with_nodes_at_multiples_of_the_resolution():
@@ -24,9 +43,9 @@ def test_raster_covers_the_world_with_nodes_at_multiples_of_the_resolution():
 def test_box_raises_its_rectangle_and_nothing_else():
     t = Terrain.from_scenario(world_with(Box(center=(3.0, 2.0), size=(1.0, 0.6), height=0.12)))
     assert t.height(3.0, 2.0) == pytest.approx(0.12)
-    assert t.height(2.52, 1.72) == pytest.approx(0.12)      # inside, near a corner
-    assert t.height(2.4, 2.0) == pytest.approx(0.0)         # beyond the end
-    assert t.height(3.0, 2.4) == pytest.approx(0.0)         # beyond the side
+    assert t.height(2.52, 1.72) == pytest.approx(0.12)  # inside, near a corner
+    assert t.height(2.4, 2.0) == pytest.approx(0.0)  # beyond the end
+    assert t.height(3.0, 2.4) == pytest.approx(0.0)  # beyond the side
     # On the bilinear face between the last inside node (x = 3.5) and the next one.
     assert t.height(3.51, 2.0) == pytest.approx(0.06)
 
@@ -53,7 +72,7 @@ def test_ramp_rises_linearly_along_its_own_x_turned_by_yaw():
 
 def test_ops_max_set_and_add_combine_in_order():
     base = Box(center=(3.0, 2.0), size=(4.0, 2.0), height=0.2)
-    lower = Box(center=(2.0, 2.0), size=(0.4, 0.4), height=0.1)            # max: no effect
+    lower = Box(center=(2.0, 2.0), size=(0.4, 0.4), height=0.1)  # max: no effect
     carve = Box(center=(3.0, 2.0), size=(0.4, 0.4), height=-0.1, op="set")  # a depression
     stack = Box(center=(4.0, 2.0), size=(0.4, 0.4), height=0.05, op="add")  # on top
     t = Terrain.from_scenario(world_with(base, lower, carve, stack))
@@ -86,7 +105,7 @@ def test_bumps_stay_within_amplitude_vanish_at_their_border_and_are_seeded():
     assert np.array_equal(h1, h2)
     assert not np.array_equal(h1, h3)
     assert h1.min() >= 0.0 and h1.max() <= 0.03
-    assert h1.max() > 0.015                       # they are really there
+    assert h1.max() > 0.015  # they are really there
     t = Terrain(h1, np.full(h1.shape, 0.5), 0.02)
     for x, y in ((1.0, 2.0), (5.0, 2.0), (3.0, 0.5), (3.0, 3.5)):  # on the rectangle's border
         assert t.height(x, y) == pytest.approx(0.0, abs=1e-12)
@@ -163,9 +182,9 @@ def test_random_urban_terrain_is_seeded_and_keeps_its_rules(seed):
         assert 1.0 / 14.0 - 1e-9 <= r.rise / r.size[0] <= 1.0 / 10.0 + 1e-9
     t = Terrain.from_scenario(a)
     top = sidewalks[0]
-    assert t.height(*a.goal.xy) == pytest.approx(top.height, abs=0.015)   # the goal is up on the sidewalk
-    assert abs(t.height(*a.start.xy)) < 0.04                              # the start is on the street
-    P3dxModel.from_scenario(t, a, seed=0)                                 # and the robot fits there
+    assert t.height(*a.goal.xy) == pytest.approx(top.height, abs=0.015)  # the goal is up on the sidewalk
+    assert abs(t.height(*a.start.xy)) < 0.04  # the start is on the street
+    P3dxModel.from_scenario(t, a, seed=0)  # and the robot fits there
 
 
 def test_urban_generator_rejects_a_world_too_small():

@@ -5,8 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from ptinav.core import (
     MountParams,
@@ -209,8 +208,10 @@ def test_certainty_moves_by_multiples_of_a_and_stays_in_a_byte(scans):
 
 
 @settings(max_examples=40, deadline=None)
-@given(field=st.sampled_from(["x", "y", "z", "roll", "pitch", "yaw"]),
-       bad=st.sampled_from([math.nan, math.inf, -math.inf]))
+@given(
+    field=st.sampled_from(["x", "y", "z", "roll", "pitch", "yaw"]),
+    bad=st.sampled_from([math.nan, math.inf, -math.inf]),
+)
 def test_non_finite_poses_are_rejected(field, bad):
     m = TerrainMap()
     kwargs = {field: bad}

@@ -44,8 +44,9 @@ def test_core_matches_the_reference_far_above_the_datum_and_with_other_params():
     e, seen = random_terrain(rng, 16, 17, 0.8, offset=100.0)
     params = core.TraversabilityParams(patch_half_size=2, f1=2.0, f2=0.5, min_seen_fraction=0.5)
     got = core.traversability(e, seen, CELL, 0.7, params=params)
-    want = reference.traversability(e, seen, CELL, 0.7, patch_half_size=2, f1=2.0, f2=0.5,
-                                    min_seen_fraction=0.5)
+    want = reference.traversability(
+        e, seen, CELL, 0.7, patch_half_size=2, f1=2.0, f2=0.5, min_seen_fraction=0.5
+    )
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-10, equal_nan=True)
 
 
@@ -71,11 +72,16 @@ def test_columns_are_x_and_rows_are_y():
     e = np.tile(np.tan(s) * CELL * np.arange(15), (15, 1))
     ti = core.traversability(e, np.ones_like(e, bool), CELL, math.radians(20.0))
     delta = math.radians(20.0)
-    expected = 3.7 * math.degrees(max(math.asin(math.sin(s) * math.sin(delta)),
-                                      math.atan(math.tan(s) * math.cos(delta))))
+    expected = 3.7 * math.degrees(
+        max(math.asin(math.sin(s) * math.sin(delta)), math.atan(math.tan(s) * math.cos(delta)))
+    )
     assert ti[7, 7] == pytest.approx(expected, rel=1e-9)
-    swapped = 3.7 * math.degrees(max(math.asin(math.sin(s) * math.sin(math.pi / 2 - delta)),
-                                     math.atan(math.tan(s) * math.cos(math.pi / 2 - delta))))
+    swapped = 3.7 * math.degrees(
+        max(
+            math.asin(math.sin(s) * math.sin(math.pi / 2 - delta)),
+            math.atan(math.tan(s) * math.cos(math.pi / 2 - delta)),
+        )
+    )
     # Roll and pitch nearly mirror each other (11.30° against 11.27°), but 0.1 TI is a
     # million times the tolerance above.
     assert abs(expected - swapped) > 0.05
@@ -114,15 +120,18 @@ def test_slope_and_roll_pitch_helpers_follow_spec_section_6():
     assert core.slope_deg(n, 1.0, conventional=True) == pytest.approx(10.0)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(elevation=np.zeros(5)), "elevation"),
-    (dict(seen=np.ones((9, 8), bool)), "seen"),
-    (dict(seen=np.ones((9, 9), np.float64)), "seen"),
-    (dict(cell_size=0.0), "cell_size"),
-    (dict(cell_size=float("nan")), "cell_size"),
-    (dict(yaw=float("inf")), "yaw"),
-    (dict(params="default"), "params"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(elevation=np.zeros(5)), "elevation"),
+        (dict(seen=np.ones((9, 8), bool)), "seen"),
+        (dict(seen=np.ones((9, 9), np.float64)), "seen"),
+        (dict(cell_size=0.0), "cell_size"),
+        (dict(cell_size=float("nan")), "cell_size"),
+        (dict(yaw=float("inf")), "yaw"),
+        (dict(params="default"), "params"),
+    ],
+)
 def test_bad_arguments_are_value_errors_naming_them(kwargs, match):
     args = dict(elevation=np.zeros((9, 9)), seen=np.ones((9, 9), bool), cell_size=CELL, yaw=0.0)
     params = kwargs.pop("params", None)
@@ -138,9 +147,17 @@ def test_a_seen_cell_without_a_finite_height_is_rejected():
         core.traversability(e, np.ones((9, 9), bool), CELL, 0.0)
 
 
-@pytest.mark.parametrize("field, value", [("patch_half_size", 0), ("patch_half_size", 2.5),
-                                          ("f1", -1.0), ("f2", float("nan")),
-                                          ("min_seen_fraction", 0.0), ("min_seen_fraction", 1.2)])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("patch_half_size", 0),
+        ("patch_half_size", 2.5),
+        ("f1", -1.0),
+        ("f2", float("nan")),
+        ("min_seen_fraction", 0.0),
+        ("min_seen_fraction", 1.2),
+    ],
+)
 def test_invalid_parameters_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         core.TraversabilityParams(**{field: value})

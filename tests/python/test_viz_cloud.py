@@ -23,7 +23,7 @@ o3d = pytest.importorskip("open3d", reason="Open3D (extra 'viz': pip install 'pt
 
 from ptinav.viz.cloud import point_colors, render_png, robust_range  # noqa: E402
 
-CURB_X = 3.0          # street (z = 0) for x < 3 m, sidewalk (z = 0.12 m) beyond
+CURB_X = 3.0  # street (z = 0) for x < 3 m, sidewalk (z = 0.12 m) beyond
 W, H = 400, 300
 
 
@@ -35,8 +35,11 @@ def make_run_dir(d):
     x, y = xs.ravel(), ys.ravel()
     z = np.where(x < CURB_X, 0.0, 0.12)
     refl = np.where(y < 2.0, 60, 200).astype(np.uint8)
-    save_points(ScanPoints(np.column_stack([x, y, z]).astype(np.float32), refl,
-                           np.zeros(x.size, np.float32)), d / "points.npz", voxel_m=0.03)
+    save_points(
+        ScanPoints(np.column_stack([x, y, z]).astype(np.float32), refl, np.zeros(x.size, np.float32)),
+        d / "points.npz",
+        voxel_m=0.03,
+    )
     (d / "metrics.json").write_text(json.dumps({"scenario": "hand-curb", "ti_mode": "polar"}))
     with open(d / "trajectory.csv", "w", newline="") as f:
         w = csv.writer(f)
@@ -47,13 +50,26 @@ def make_run_dir(d):
     ii, jj = np.meshgrid(np.arange(0, 75), np.arange(0, 50))
     i, j = ii.ravel(), jj.ravel()
     elev = np.where((i + 0.5) * cs < CURB_X, 0.0, 0.12)
-    np.savez_compressed(d / "map.npz", i=i.astype(np.int32), j=j.astype(np.int32), elevation=elev,
-                        certainty=np.full(i.size, 200, np.uint8), cell_size=cs,
-                        frame_origin=np.zeros(6))
+    np.savez_compressed(
+        d / "map.npz",
+        i=i.astype(np.int32),
+        j=j.astype(np.int32),
+        elevation=elev,
+        certainty=np.full(i.size, 200, np.uint8),
+        cell_size=cs,
+        frame_origin=np.zeros(6),
+    )
     np.savez_compressed(d / "cycles.npz", estimated_pose=np.zeros((1, 6)), t=np.zeros(1))
-    (d / "scene.json").write_text(json.dumps({
-        "scenario": "hand-curb", "start": {"xyz": [0.5, 2.0, 0.0], "yaw": 0.0},
-        "goal": {"xyz": [5.5, 2.0, 0.12], "tolerance_m": 0.3}, "frame_origin": [0, 0, 0, 0, 0, 0]}))
+    (d / "scene.json").write_text(
+        json.dumps(
+            {
+                "scenario": "hand-curb",
+                "start": {"xyz": [0.5, 2.0, 0.0], "yaw": 0.0},
+                "goal": {"xyz": [5.5, 2.0, 0.12], "tolerance_m": 0.3},
+                "frame_origin": [0, 0, 0, 0, 0, 0],
+            }
+        )
+    )
     return d
 
 
@@ -69,15 +85,15 @@ def _rgb(path) -> np.ndarray:
 
 
 def _drawn(rgb) -> np.ndarray:
-    return np.any(rgb < 0.97, axis=-1)     # not the white background
+    return np.any(rgb < 0.97, axis=-1)  # not the white background
 
 
 def test_elevation_colouring_shows_the_curb_in_two_colours(run_dir, tmp_path):
     rgb = _rgb(render_png(load_run(run_dir), tmp_path / "e.png", "elevation", "points", W, H))
     drawn = _drawn(rgb)
-    assert drawn.mean() > 0.15                        # not blank
+    assert drawn.mean() > 0.15  # not blank
     r, g, b = rgb[..., 0], rgb[..., 1], rgb[..., 2]
-    low = drawn & (b > r + 0.25) & (g < 0.3)          # plasma's low end: deep blue
+    low = drawn & (b > r + 0.25) & (g < 0.3)  # plasma's low end: deep blue
     high = drawn & (r > 0.8) & (g > 0.7) & (b < 0.45)  # plasma's high end: yellow
     assert low.mean() > 0.04 and high.mean() > 0.04
     # Colour spread: many distinct colours are drawn, not one flat fill.
@@ -107,7 +123,7 @@ def test_point_colours_map_the_robust_range_onto_plasma(run_dir):
     c = point_colors(run, "elevation")
     street, walk = run.points.xyz[:, 0] < CURB_X, run.points.xyz[:, 0] >= CURB_X
     assert np.allclose(c[street], c[street][0]) and np.allclose(c[walk], c[walk][0])
-    assert c[street][0, 2] > 0.5 and c[walk][0, 0] > 0.9      # blue low, yellow high
+    assert c[street][0, 2] > 0.5 and c[walk][0, 0] > 0.9  # blue low, yellow high
     with pytest.raises(ValueError, match="color"):
         point_colors(run, "height")
 
@@ -120,15 +136,27 @@ def test_map_layers_render_as_coloured_surfaces(run_dir, tmp_path):
     r, g = rgb[..., 0], rgb[..., 1]
     # Flat cells have τ ≈ 0 (green); patches over the curb have a large τ (red).
     assert (drawn & (g > r + 0.15)).mean() > 0.05
-    assert (drawn & (r > g + 0.25)).mean() > 0.02     # well above the red trajectory line alone
+    assert (drawn & (r > g + 0.25)).mean() > 0.02  # well above the red trajectory line alone
     rgb2 = _rgb(render_png(run, tmp_path / "m.png", "elevation", "elevation", W, H))
     assert _drawn(rgb2).mean() > 0.15
 
 
 def test_ptinav_view_png_writes_the_render(run_dir, tmp_path, capsys):
     out = tmp_path / "v.png"
-    code = cli.main(["view", str(run_dir), "--png", str(out), "--width", str(W), "--height", str(H),
-                     "--color", "reflectivity"])
+    code = cli.main(
+        [
+            "view",
+            str(run_dir),
+            "--png",
+            str(out),
+            "--width",
+            str(W),
+            "--height",
+            str(H),
+            "--color",
+            "reflectivity",
+        ]
+    )
     assert code == 0 and out.is_file()
     assert _rgb(out).shape == (H, W, 3)
     assert f"wrote {out}" in capsys.readouterr().out
@@ -162,8 +190,7 @@ def test_missing_open3d_gives_the_pip_command_in_one_line(run_dir, tmp_path, mon
     assert not (tmp_path / "x.png").exists()
 
 
-def test_open3d_missing_a_system_library_names_it_and_apt_in_one_line(run_dir, tmp_path, monkeypatch,
-                                                                      capsys):
+def test_open3d_missing_a_system_library_names_it_and_apt_in_one_line(run_dir, tmp_path, monkeypatch, capsys):
     real = importlib.import_module
 
     def open3d_without_libusb(name, *a, **k):
@@ -185,5 +212,3 @@ def test_interactive_view_without_display_says_to_use_png(run_dir, monkeypatch, 
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert cli.main(["view", str(run_dir)]) == 2
     assert "--png FILE" in capsys.readouterr().err
-
-

@@ -51,7 +51,7 @@ def test_valley_contains_wraps_around_sector_zero():
 def test_footprint_of_a_robot_facing_plus_y():
     # P3-DX body 0.455 × 0.381 m, 0.19 m ahead of the axle; yaw 90°: "ahead" is +y.
     fp = footprint(Pose(1.0, 2.0, 0.0, 0.0, 0.0, D(90)), 0.455, 0.381, 0.19)
-    np.testing.assert_allclose(fp[0], [1.0 - 0.1905, 2.19], atol=1e-12)     # front left
+    np.testing.assert_allclose(fp[0], [1.0 - 0.1905, 2.19], atol=1e-12)  # front left
     np.testing.assert_allclose(fp[2], [1.0 + 0.1905, 2.0 - 0.265], atol=1e-12)  # rear right
     np.testing.assert_allclose(fp[4], fp[0])
 
@@ -60,10 +60,10 @@ def test_avoidance_starts_when_the_target_sector_blocks_while_heading_to_the_goa
     # Navigation frame turned by 90° in the world: world 90° is sector 0.
     off = D(90)
     recs = [
-        Rec(yaw=D(90), target_direction=D(90), heading_cmd=D(90)),                    # free
-        Rec(yaw=D(130), target_direction=D(90), heading_cmd=D(130), blocked=(0,)),    # turned away: no
-        Rec(yaw=D(92), target_direction=D(90), heading_cmd=D(92), blocked=(1,)),      # other sector: no
-        Rec(yaw=D(95), target_direction=D(90), heading_cmd=D(60), blocked=(0,)),      # this one
+        Rec(yaw=D(90), target_direction=D(90), heading_cmd=D(90)),  # free
+        Rec(yaw=D(130), target_direction=D(90), heading_cmd=D(130), blocked=(0,)),  # turned away: no
+        Rec(yaw=D(92), target_direction=D(90), heading_cmd=D(92), blocked=(1,)),  # other sector: no
+        Rec(yaw=D(95), target_direction=D(90), heading_cmd=D(60), blocked=(0,)),  # this one
         Rec(yaw=D(90), target_direction=D(90), heading_cmd=D(60), blocked=(0,)),
     ]
     assert find_avoidance_start(recs, off) == 3
@@ -81,7 +81,13 @@ def test_winning_valley_moment_needs_a_valley_away_from_the_target_and_alignment
         # aligned, valley 12 … 16 misses sector 18, but the heading is only 15° from Kt
         Rec(yaw=D(75), target_direction=D(90), heading_cmd=D(75), valleys=((12, 16),), winning_valley=0),
         # aligned (|40° − 45°| ≤ 10°) with a valley 0 … 10 that misses sector 18, 50° away
-        Rec(yaw=D(45), target_direction=D(90), heading_cmd=D(40), valleys=((30, 40), (0, 10)), winning_valley=1),
+        Rec(
+            yaw=D(45),
+            target_direction=D(90),
+            heading_cmd=D(40),
+            valleys=((30, 40), (0, 10)),
+            winning_valley=1,
+        ),
     ]
     assert find_winning_valley(recs, off, after=0) == 4
     assert find_winning_valley(recs, off, after=4) is None
@@ -142,7 +148,7 @@ def test_histograms_are_drawn_exactly_when_their_moments_exist(figures):
     ia = find_avoidance_start(result.records, result.nav_yaw_offset)
     assert ia is not None and "histogram_avoidance.png" in names
     r = result.records[ia]
-    assert r.true_pose.x < 4.9        # still on the street, before the curb at x = 5
+    assert r.true_pose.x < 4.9  # still on the street, before the curb at x = 5
     with Image.open(out / "histogram_avoidance.png") as im:
         assert im.width > 400
     iv = find_winning_valley(result.records, result.nav_yaw_offset, ia)

@@ -23,8 +23,12 @@ import pytest
 from ptinav.core import Pose
 from ptinav.viz.live import DEFAULT_HOST, DEFAULT_PORT, LiveView, SimLiveBridge, parse_address
 
-pytest.importorskip("foxglove", reason="foxglove-sdk (extra 'viz': pip install 'ptinav[viz]') is not installed")
-ws_sync = pytest.importorskip("websockets.sync.client", reason="the test client needs 'websockets' (extra 'test')")
+pytest.importorskip(
+    "foxglove", reason="foxglove-sdk (extra 'viz': pip install 'ptinav[viz]') is not installed"
+)
+ws_sync = pytest.importorskip(
+    "websockets.sync.client", reason="the test client needs 'websockets' (extra 'test')"
+)
 
 
 class FoxgloveWsClient:
@@ -32,9 +36,14 @@ class FoxgloveWsClient:
 
     def __init__(self, port: int, topics=None):
         self._stack = contextlib.ExitStack()
-        self.ws = self._stack.enter_context(ws_sync.connect(
-            f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
-            open_timeout=5, max_size=None))
+        self.ws = self._stack.enter_context(
+            ws_sync.connect(
+                f"ws://127.0.0.1:{port}",
+                subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
+                open_timeout=5,
+                max_size=None,
+            )
+        )
         self.topics, self.channels, self.subs, self.messages = topics, {}, {}, []
         self.server_info, self.bytes_received = None, 0
 
@@ -99,7 +108,7 @@ def decode_protobuf(data: bytes) -> dict:
             i += 8
         elif wire == 2:
             n = varint()
-            v, i = data[i:i + n], i + n
+            v, i = data[i : i + n], i + n
         elif wire == 5:
             v = struct.unpack_from("<f", data, i)[0]
             i += 4
@@ -117,8 +126,11 @@ def pose_of(payload: bytes) -> tuple:
     pose = decode_protobuf(m[3][0])
     pos = decode_protobuf(pose.get(1, [b""])[0])
     q = decode_protobuf(pose.get(2, [b""])[0])
-    return (m[2][0].decode(),) + tuple(pos.get(k, [0.0])[0] for k in (1, 2, 3)) + \
-        tuple(q.get(k, [0.0])[0] for k in (1, 2, 3, 4))
+    return (
+        (m[2][0].decode(),)
+        + tuple(pos.get(k, [0.0])[0] for k in (1, 2, 3))
+        + tuple(q.get(k, [0.0])[0] for k in (1, 2, 3, 4))
+    )
 
 
 def test_parse_address_defaults_to_loopback():
@@ -153,8 +165,15 @@ def test_round_trip_pose_and_histogram_arrive_in_the_order_sent():
         sent = []
         for k in range(20):
             live.publish_pose(1.0 + 0.1 * k, Pose(k, 2.0 * k, 0.01 * k, 0.0, 0.0, 0.1 * k))
-            live.publish_histogram(1.0 + 0.1 * k, np.arange(72) * k, 0.05 * k, [(k, k + 3)], (1.1e5, 1.45e5),
-                                   target_direction=0.5, yaw=0.1 * k)
+            live.publish_histogram(
+                1.0 + 0.1 * k,
+                np.arange(72) * k,
+                0.05 * k,
+                [(k, k + 3)],
+                (1.1e5, 1.45e5),
+                target_direction=0.5,
+                yaw=0.1 * k,
+            )
             sent += [("/pose", k), ("/pti", k)]
         assert client.run_until(lambda: len(client.messages) >= n0 + 40)
         got = []
@@ -185,17 +204,17 @@ def test_a_full_queue_drops_and_counts_without_blocking(tmp_path):
     gate, taken = threading.Event(), threading.Event()
     real_log = live._log
 
-    def slow_log(*item):           # the viewer side stalls on the first item
+    def slow_log(*item):  # the viewer side stalls on the first item
         taken.set()
         gate.wait(5.0)
         real_log(*item)
 
     live._log = slow_log
     assert live.publish_command(0.0, 0.1, 0.0)
-    assert taken.wait(5.0)         # the worker holds item 1; the queue is empty
+    assert taken.wait(5.0)  # the worker holds item 1; the queue is empty
     t0 = time.perf_counter()
     results = [live.publish_command(0.1 * k, 0.1, 0.0) for k in range(1, 11)]
-    assert time.perf_counter() - t0 < 1.0      # generous: a blocking put would take 5 s
+    assert time.perf_counter() - t0 < 1.0  # generous: a blocking put would take 5 s
     assert results == [True] * 3 + [False] * 7
     assert live.stats() == {"accepted": 4, "published": 0, "dropped": 7}
     gate.set()
@@ -239,12 +258,13 @@ def test_a_viewer_that_stops_reading_loses_data_frames_counted_for_it_alone():
         assert reading.run_until(lambda: len(reading.subs) == 1)
         assert stalled.run_until(lambda: len(stalled.subs) == 1)
         pts = np.zeros((20000, 3))
-        for w in range(100):                             # warm up: both subscriptions live
+        for w in range(100):  # warm up: both subscriptions live
             live.publish_scan_points(0.001 * w, pts[:10])
-            if reading.run_until(lambda: reading.messages, 0.2) and \
-                    stalled.run_until(lambda: stalled.messages, 0.2):
+            if reading.run_until(lambda: reading.messages, 0.2) and stalled.run_until(
+                lambda: stalled.messages, 0.2
+            ):
                 break
-        for c in (reading, stalled):                     # everything of the warm-up read
+        for c in (reading, stalled):  # everything of the warm-up read
             c.run_until(lambda: False, 0.5)
         base_r, base_s = len(reading.messages), len(stalled.messages)
         clients = settled_clients(live)
@@ -260,7 +280,7 @@ def test_a_viewer_that_stops_reading_loses_data_frames_counted_for_it_alone():
         assert f"{key_r} lost 0 of" in live.summary()
         # the stalled viewer reads again: what it gets plus what was dropped for it is all
         assert stalled.run_until(lambda: len(stalled.messages) == base_s + n - lost, 30.0)
-        stalled.run_until(lambda: False, 0.5)            # and nothing more comes
+        stalled.run_until(lambda: False, 0.5)  # and nothing more comes
         assert len(stalled.messages) == base_s + n - lost
         assert settled_clients(live)[key_s]["dropped"] == lost
         times = [m[1] for m in stalled.messages]
@@ -270,7 +290,7 @@ def test_a_viewer_that_stops_reading_loses_data_frames_counted_for_it_alone():
         reading.close()
         stalled.close()
         live.close()
-    clients = live.stats()["clients"]                    # the final counts stay readable
+    clients = live.stats()["clients"]  # the final counts stay readable
     assert clients[key_s]["dropped"] == lost
     assert not any(c["connected"] for c in clients.values())
 
@@ -278,8 +298,9 @@ def test_a_viewer_that_stops_reading_loses_data_frames_counted_for_it_alone():
 def test_the_summary_names_each_viewer_or_says_none_connected(tmp_path):
     live = LiveView(port=0)
     try:
-        assert live.summary().endswith("0 dropped before the server (queue full or unpublishable); "
-                                       "no viewer connected")
+        assert live.summary().endswith(
+            "0 dropped before the server (queue full or unpublishable); no viewer connected"
+        )
         client = FoxgloveWsClient(live.port)
         try:
             assert client.run_until(lambda: client.subs)
@@ -290,7 +311,7 @@ def test_the_summary_names_each_viewer_or_says_none_connected(tmp_path):
             client.close()
     finally:
         live.close()
-    rec = LiveView(serve=False, record=tmp_path / "r.mcap")   # no server: no viewer clause
+    rec = LiveView(serve=False, record=tmp_path / "r.mcap")  # no server: no viewer clause
     rec.close()
     assert "clients" not in rec.stats() and rec.summary().endswith("(queue full or unpublishable)")
 
@@ -300,15 +321,14 @@ def test_the_relay_is_a_process_of_its_own_and_ends_with_its_parent(tmp_path):
     # child process. It ends with close(), and also when its parent is killed (-9) and
     # can close nothing: the end of its standard input is the signal.
     import os
+    import signal
     import subprocess
     import sys
-
-    import signal
 
     live = LiveView(port=0)
     pid = live._relay.pid
     assert pid != os.getpid() and os.path.exists(f"/proc/{pid}")
-    os.kill(pid, signal.SIGINT)          # Ctrl-C reaches it too; the parent decides its end
+    os.kill(pid, signal.SIGINT)  # Ctrl-C reaches it too; the parent decides its end
     client = FoxgloveWsClient(live.port)
     try:
         assert client.run_until(lambda: client.server_info is not None)
@@ -319,11 +339,13 @@ def test_the_relay_is_a_process_of_its_own_and_ends_with_its_parent(tmp_path):
     assert live._relay is None and _is_zombie_or_gone(pid)
 
     script = tmp_path / "parent.py"
-    script.write_text("import os, signal, sys\n"
-                      "from ptinav.viz.live import LiveView\n"
-                      "live = LiveView(port=0)\n"
-                      "print(live._relay.pid, flush=True)\n"
-                      "os.kill(os.getpid(), signal.SIGKILL)\n")
+    script.write_text(
+        "import os, signal, sys\n"
+        "from ptinav.viz.live import LiveView\n"
+        "live = LiveView(port=0)\n"
+        "print(live._relay.pid, flush=True)\n"
+        "os.kill(os.getpid(), signal.SIGKILL)\n"
+    )
     env = dict(os.environ, SKBUILD_EDITABLE_VERBOSE="0")
     proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, env=env)
     assert proc.returncode == -9, proc.stderr[-2000:]
@@ -411,9 +433,14 @@ def test_mcap_recording_holds_every_topic_with_its_schema(tmp_path):
         reader = mcap_reader.make_reader(f)
         summary = reader.get_summary()
         topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
-        assert topics == {"/tf": "foxglove.FrameTransform", "/pose": "foxglove.PoseInFrame",
-                          "/scan": "foxglove.PointCloud", "/map": "foxglove.Grid", "/pti": "ptinav.Pti",
-                          "/cmd": "ptinav.Command"}
+        assert topics == {
+            "/tf": "foxglove.FrameTransform",
+            "/pose": "foxglove.PoseInFrame",
+            "/scan": "foxglove.PointCloud",
+            "/map": "foxglove.Grid",
+            "/pti": "ptinav.Pti",
+            "/cmd": "ptinav.Command",
+        }
         counts = {summary.channels[i].topic: n for i, n in summary.statistics.channel_message_counts.items()}
         assert set(counts.values()) == {5}
         f.seek(0)
@@ -431,7 +458,9 @@ def test_mcap_recording_holds_every_topic_with_its_schema(tmp_path):
         blobs = [v for vs in decode_protobuf(payload).values() for v in vs if isinstance(v, bytes)]
         data = max(blobs, key=len)
         pts = np.frombuffer(data, np.float32).reshape(-1, 4)
-        assert pts.shape == (10 + k, 4) and np.all(pts[:, :3] == k) and pts[:, 3].tolist() == list(range(10 + k))
+        assert (
+            pts.shape == (10 + k, 4) and np.all(pts[:, :3] == k) and pts[:, 3].tolist() == list(range(10 + k))
+        )
     # The grid's cells interleave elevation and traversability, row by row (+y).
     cells = np.stack([elev, -elev], axis=-1).astype(np.float32).tobytes()
     assert all(cells in [v for vs in decode_protobuf(g).values() for v in vs] for g in grids)
@@ -456,9 +485,15 @@ def test_the_simulator_bridge_streams_every_cycle(tmp_path):
     from ptinav.sim.run import run_simulation
     from ptinav.viz import ScanPointRecorder
 
-    scn = scenario_from_dict({
-        "name": "flat", "world": {"size": [6.0, 4.0], "resolution": 0.02, "seed": 1},
-        "start": {"xy": [1.0, 2.0], "yaw": 0.0}, "goal": {"xy": [5.0, 2.0]}, "limits": {"time": 8.0}})
+    scn = scenario_from_dict(
+        {
+            "name": "flat",
+            "world": {"size": [6.0, 4.0], "resolution": 0.02, "seed": 1},
+            "start": {"xy": [1.0, 2.0], "yaw": 0.0},
+            "goal": {"xy": [5.0, 2.0]},
+            "limits": {"time": 8.0},
+        }
+    )
     rec = ScanPointRecorder()
     path = tmp_path / "sim.mcap"
     with LiveView(serve=False, record=path) as live:
@@ -470,15 +505,21 @@ def test_the_simulator_bridge_streams_every_cycle(tmp_path):
         for _, channel, message in mcap_reader.make_reader(f).iter_messages():
             n[channel.topic] = n.get(channel.topic, 0) + 1
             if channel.topic == "/scan":
-                blobs = [v for vs in decode_protobuf(message.data).values() for v in vs if isinstance(v, bytes)]
+                blobs = [
+                    v for vs in decode_protobuf(message.data).values() for v in vs if isinstance(v, bytes)
+                ]
                 n_points += len(max(blobs, key=len)) // 16
     assert n == {t: result.cycles for t in ("/tf", "/pose", "/scan", "/pti", "/cmd", "/map")}
     assert n_points == rec.registered > 0
 
 
-FLAT_RUN = {"name": "flat", "world": {"size": [8.0, 5.0], "resolution": 0.02, "roughness": 0.003, "seed": 3},
-            "start": {"xy": [1.0, 2.5], "yaw": 0.0}, "goal": {"xy": [3.3, 2.5], "tolerance": 0.3},
-            "limits": {"time": 40.0}}
+FLAT_RUN = {
+    "name": "flat",
+    "world": {"size": [8.0, 5.0], "resolution": 0.02, "roughness": 0.003, "seed": 3},
+    "start": {"xy": [1.0, 2.5], "yaw": 0.0},
+    "goal": {"xy": [3.3, 2.5], "tolerance": 0.3},
+    "limits": {"time": 40.0},
+}
 
 
 def run_emulated_with_live_view(tmp_path, extra_args=(), on_start=None):
@@ -495,15 +536,30 @@ def run_emulated_with_live_view(tmp_path, extra_args=(), on_start=None):
     from ptinav.sim import scenario_from_dict
 
     env = dict(os.environ, SKBUILD_EDITABLE_VERBOSE="0", PYTHONUNBUFFERED="1")
-    subprocess.run([sys.executable, "-c", "import ptinav.core"], env=env, timeout=900, capture_output=True,
-                   check=True)
+    subprocess.run(
+        [sys.executable, "-c", "import ptinav.core"], env=env, timeout=900, capture_output=True, check=True
+    )
     rec = tmp_path / "live.mcap"
     with EmulatedRobot(scenario_from_dict(FLAT_RUN), tmp_path / "ports", tcp_port=None) as world:
         cfg = world.robot_config().replace(loop={"time_limit_s": 40.0, "status_rate_hz": 1.0})
         cfg.save(tmp_path / "robot.toml")
         gx, gy = world.goal_nav
-        args = [sys.executable, "-m", "ptinav.cli", "run", "--config", str(tmp_path / "robot.toml"),
-                "--goal", repr(gx), repr(gy), "--out", str(tmp_path / "out"), "--record", str(rec), *extra_args]
+        args = [
+            sys.executable,
+            "-m",
+            "ptinav.cli",
+            "run",
+            "--config",
+            str(tmp_path / "robot.toml"),
+            "--goal",
+            repr(gx),
+            repr(gy),
+            "--out",
+            str(tmp_path / "out"),
+            "--record",
+            str(rec),
+            *extra_args,
+        ]
         if on_start is None:  # as the test always ran it
             done = subprocess.run(args, capture_output=True, text=True, timeout=60, env=env)
             world.raise_if_failed()
@@ -538,7 +594,9 @@ def _drive_record(code, stderr, tmp_path, rec):
         for _, channel, message in mcap_reader.make_reader(f).iter_messages():
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             if channel.topic == "/scan":
-                blobs = [v for vs in decode_protobuf(message.data).values() for v in vs if isinstance(v, bytes)]
+                blobs = [
+                    v for vs in decode_protobuf(message.data).values() for v in vs if isinstance(v, bytes)
+                ]
                 data = max(blobs, key=len)
                 zs.append(np.frombuffer(data, np.float32).reshape(-1, 4)[:, 2])
             elif channel.topic == "/cmd":
@@ -550,7 +608,7 @@ def check_the_drive(code, stderr, m, counts, z, cmds) -> None:
     assert code == 0, stderr[-3000:]
     assert counts["/pose"] == counts["/pti"] == counts["/map"] == counts["/scan"] == m["cycles"] > 10
     assert counts["/cmd"] >= m["cycles"]
-    assert cmds[-1]["v"] == 0.0 and cmds[-1]["omega"] == 0.0          # it stopped at the goal
+    assert cmds[-1]["v"] == 0.0 and cmds[-1]["omega"] == 0.0  # it stopped at the goal
     assert max(c["v"] for c in cmds) > 0.1
     # Flat ground lies one wheel radius (0.0975 m) below the axle, the origin of frame n:
     # the recorded points are the scans in that frame. 5 cm, not 2: on a loaded machine
@@ -586,17 +644,25 @@ def test_ptinav_run_with_a_stalled_viewer_records_whole_and_names_its_losses(tmp
         sock.connect(("127.0.0.1", port))
         client = FoxgloveWsClient.__new__(FoxgloveWsClient)
         client._stack = contextlib.ExitStack()
-        client.ws = client._stack.enter_context(ws_sync.connect(
-            f"ws://127.0.0.1:{port}", sock=sock, subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
-            open_timeout=5, close_timeout=1, max_size=None))   # a stalled viewer: no closing handshake
+        client.ws = client._stack.enter_context(
+            ws_sync.connect(
+                f"ws://127.0.0.1:{port}",
+                sock=sock,
+                subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
+                open_timeout=5,
+                close_timeout=1,
+                max_size=None,
+            )
+        )  # a stalled viewer: no closing handshake
         client.topics, client.channels, client.subs, client.messages = None, {}, {}, []
         client.server_info, client.bytes_received = None, 0
-        assert client.run_until(lambda: len(client.subs) == 6, 10.0)   # then it reads no more
+        assert client.run_until(lambda: len(client.subs) == 6, 10.0)  # then it reads no more
         viewers.append((client, viewer_key(client)))
 
     try:
         code, stderr, m, counts, z, cmds = run_emulated_with_live_view(
-            tmp_path, ["--live-address", "127.0.0.1:0"], on_start=connect_stalled_viewer)
+            tmp_path, ["--live-address", "127.0.0.1:0"], on_start=connect_stalled_viewer
+        )
     finally:
         for v, _ in viewers:
             v.close()

@@ -27,7 +27,9 @@ TINY = {
     "start": {"xy": [0.5, 2.0], "yaw": 0.0},
     "goal": {"xy": [6.5, 2.0], "tolerance": 0.3},
     "limits": {"time": 11.0},
-    "features": [{"kind": "box", "center": [5.65, 2.0], "size": [2.7, 4.0], "height": 0.12, "reflectivity": 0.8}],
+    "features": [
+        {"kind": "box", "center": [5.65, 2.0], "size": [2.7, 4.0], "height": 0.12, "reflectivity": 0.8}
+    ],
 }
 CURB_X = 4.3
 
@@ -52,8 +54,21 @@ def test_every_documented_file_is_written(tiny_run):
 def test_metrics_hold_the_spec_keys_with_the_run_values(tiny_run):
     result, _, out = tiny_run
     m = json.loads((out / "metrics.json").read_text())
-    spec = ("scenario", "ti_mode", "reached_goal", "collided", "stalled", "tipped", "final_distance_m",
-            "time_s", "wall_s", "path_length_m", "max_roll_deg", "max_pitch_deg", "cycles")
+    spec = (
+        "scenario",
+        "ti_mode",
+        "reached_goal",
+        "collided",
+        "stalled",
+        "tipped",
+        "final_distance_m",
+        "time_s",
+        "wall_s",
+        "path_length_m",
+        "max_roll_deg",
+        "max_pitch_deg",
+        "cycles",
+    )
     assert set(spec) <= set(m)
     assert m["scenario"] == "tiny-curb" and m["ti_mode"] == "polar"
     assert m["cycles"] == result.cycles == len(result.records)
@@ -64,8 +79,11 @@ def test_trajectory_csv_has_the_documented_columns_and_one_row_per_cycle(tiny_ru
     result, _, out = tiny_run
     with open(out / "trajectory.csv", newline="") as f:
         rows = list(csv.reader(f))
-    assert tuple(rows[0]) == TRAJECTORY_COLUMNS == ("t", "x", "y", "z", "roll", "pitch", "yaw", "v", "omega",
-                                                    "heading_cmd")
+    assert (
+        tuple(rows[0])
+        == TRAJECTORY_COLUMNS
+        == ("t", "x", "y", "z", "roll", "pitch", "yaw", "v", "omega", "heading_cmd")
+    )
     assert len(rows) - 1 == result.cycles > 10
     run = load_run(out)
     last = result.records[-1]
@@ -158,8 +176,11 @@ def test_voxel_subsample_keeps_the_first_point_of_each_cube():
 
 def test_points_survive_a_save_and_load_exactly(tmp_path):
     rng = np.random.default_rng(1)
-    pts = ScanPoints(rng.normal(size=(50, 3)).astype(np.float32), rng.integers(0, 256, 50).astype(np.uint8),
-                     np.sort(rng.random(50)).astype(np.float32))
+    pts = ScanPoints(
+        rng.normal(size=(50, 3)).astype(np.float32),
+        rng.integers(0, 256, 50).astype(np.uint8),
+        np.sort(rng.random(50)).astype(np.float32),
+    )
     back = load_points(save_points(pts, tmp_path / "points.npz"))
     assert np.array_equal(back.xyz, pts.xyz) and np.array_equal(back.reflectivity, pts.reflectivity)
     assert np.array_equal(back.t, pts.t)

@@ -31,12 +31,12 @@ struct LmsDeviceParams {
 
 /// One scan as the device reports it, per beam of the full scan.
 struct LmsMeasurement {
-  std::vector<double> ranges;          ///< [m]; the code in metres where not valid
+  std::vector<double> ranges;              ///< [m]; the code in metres where not valid
   std::vector<std::uint8_t> reflectivity;  ///< 8-bit value (0 where not valid)
-  std::vector<std::uint8_t> valid;     ///< 1 where the value is a distance
-  std::vector<std::uint16_t> range_mm;  ///< mm-mode values (codes ≥ 8183)
-  std::vector<double> true_ranges;     ///< noise-free range of each echo [m], NaN where none
-  std::vector<std::uint8_t> mixed;     ///< ground truth: a valid mixed pixel
+  std::vector<std::uint8_t> valid;         ///< 1 where the value is a distance
+  std::vector<std::uint16_t> range_mm;     ///< mm-mode values (codes ≥ 8183)
+  std::vector<double> true_ranges;         ///< noise-free range of each echo [m], NaN where none
+  std::vector<std::uint8_t> mixed;         ///< ground truth: a valid mixed pixel
 };
 
 /// Turns the echoes of beams first_beam … first_beam + cast.size() − 1 of a scan of
@@ -47,7 +47,7 @@ struct LmsMeasurement {
 /// @param normals     one standard normal number per beam of the full scan
 /// @param params      noise, range limit, quantisation
 /// @throws std::invalid_argument if the cast beams do not fit into the scan
-LmsMeasurement measure_scan(const ScanReturns& cast, int first_beam,
-                            const std::vector<double>& normals, const LmsDeviceParams& params);
+LmsMeasurement measure_scan(const ScanReturns& cast, int first_beam, const std::vector<double>& normals,
+                            const LmsDeviceParams& params);
 
 }  // namespace ptinav::sim

@@ -65,11 +65,11 @@ enum class ContactProblem : int {
 /// A settled pose of the robot standing at (x, y, yaw).
 struct ContactState {
   ContactProblem problem = ContactProblem::kNone;
-  int wheel = -1;        ///< kStep: 0 left wheel, 1 right wheel, 2 caster
-  bool step_up = false;  ///< kStep: a step up (support ahead of the motion), else a drop
-  double touch_x = 0.0, touch_y = 0.0;  ///< kBodyTouches: the deepest touching sample [m]
+  int wheel = -1;                           ///< kStep: 0 left wheel, 1 right wheel, 2 caster
+  bool step_up = false;                     ///< kStep: a step up (support ahead of the motion), else a drop
+  double touch_x = 0.0, touch_y = 0.0;      ///< kBodyTouches: the deepest touching sample [m]
   double z = 0.0, roll = 0.0, pitch = 0.0;  ///< body origin height [m], attitude [rad]
-  double grade = 0.0;    ///< grade along the heading [rad]
+  double grade = 0.0;                       ///< grade along the heading [rad]
 };
 
 /// R = Rz(yaw)·Ry(pitch)·Rx(roll), row-major, with the operations of
@@ -80,26 +80,25 @@ std::array<double, 9> rotation_zyx(double roll, double pitch, double yaw);
 /// attitude guess; each centre rests where its lower rim first touches the terrain; roll
 /// and pitch follow from the three centres (4 Newton steps). With `check_body` the
 /// underside is then checked at the attitude found.
-ContactState settle(const HeightField& field, const P3dxGeometry& g, double x, double y,
-                    double yaw, double v_left, double v_right, double roll_guess,
-                    double pitch_guess, bool check_body);
+ContactState settle(const HeightField& field, const P3dxGeometry& g, double x, double y, double yaw,
+                    double v_left, double v_right, double roll_guess, double pitch_guess, bool check_body);
 
 /// The body underside of a settled state against the terrain (robot.py _check_body);
 /// sets the state's problem if it touches or leaves the field.
-void check_body(const HeightField& field, const P3dxGeometry& g, ContactState& state, double x,
-                double y, double yaw);
+void check_body(const HeightField& field, const P3dxGeometry& g, ContactState& state, double x, double y,
+                double yaw);
 
 /// settle() repeated until the attitude used to place the rims agrees with the one found
 /// within `tol` [rad] (at most `iterations` passes), then the body checked once
 /// (robot.py _settle_converged).
-ContactState settle_converged(const HeightField& field, const P3dxGeometry& g, double x,
-                              double y, double yaw, double v_left, double v_right, double roll,
-                              double pitch, int iterations, double tol);
+ContactState settle_converged(const HeightField& field, const P3dxGeometry& g, double x, double y, double yaw,
+                              double v_left, double v_right, double roll, double pitch, int iterations,
+                              double tol);
 
 /// Mean body angular rate over a substep of length h [s] that turns the body from
 /// attitude (roll0, pitch0, yaw0) to (roll1, pitch1, yaw1): log(R_old^T R_new) / h
 /// (robot.py _rotation_log) [rad/s].
-Eigen::Vector3d body_rates(double roll0, double pitch0, double yaw0, double roll1, double pitch1,
-                           double yaw1, double h);
+Eigen::Vector3d body_rates(double roll0, double pitch0, double yaw0, double roll1, double pitch1, double yaw1,
+                           double h);
 
 }  // namespace ptinav::sim

@@ -45,14 +45,14 @@ class HeightField {
   HeightField(int rows, int cols, double resolution_m, std::vector<float> heights_m,
               std::vector<float> reflectivity, int block_cells = 8);
 
-  int rows() const { return rows_; }                   ///< node rows
-  int cols() const { return cols_; }                   ///< node columns
-  double resolution_m() const { return res_; }         ///< node spacing [m]
+  int rows() const { return rows_; }                        ///< node rows
+  int cols() const { return cols_; }                        ///< node columns
+  double resolution_m() const { return res_; }              ///< node spacing [m]
   double extent_x_m() const { return (cols_ - 1) * res_; }  ///< x of the last column [m]
   double extent_y_m() const { return (rows_ - 1) * res_; }  ///< y of the last row [m]
-  double min_height_m() const { return min_h_; }       ///< lowest node [m]
-  double max_height_m() const { return max_h_; }       ///< highest node [m]
-  int block_cells() const { return block_; }           ///< side of a skip block [cells]
+  double min_height_m() const { return min_h_; }            ///< lowest node [m]
+  double max_height_m() const { return max_h_; }            ///< highest node [m]
+  int block_cells() const { return block_; }                ///< side of a skip block [cells]
 
   /// Height of node (r, c) [m]; no bounds check.
   double node_height(int r, int c) const { return nodes_[2 * (static_cast<size_t>(r) * cols_ + c)]; }
@@ -71,21 +71,15 @@ class HeightField {
   void surface(double x, double y, Eigen::Vector3d& normal, double& reflectivity) const;
 
   /// Highest of the four nodes of cell (r, c) (nodes r…r+1, c…c+1) [m]; no bounds check.
-  double cell_max(int r, int c) const {
-    return cell_max_[static_cast<size_t>(r) * (cols_ - 1) + c];
-  }
+  double cell_max(int r, int c) const { return cell_max_[static_cast<size_t>(r) * (cols_ - 1) + c]; }
 
   /// Highest node of skip block (br, bc) [m], blocks of block_cells() × block_cells() cells.
-  double block_max(int br, int bc) const {
-    return block_max_[static_cast<size_t>(br) * block_cols_ + bc];
-  }
+  double block_max(int br, int bc) const { return block_max_[static_cast<size_t>(br) * block_cols_ + bc]; }
   int block_rows() const { return block_rows_; }  ///< number of skip-block rows
   int block_cols() const { return block_cols_; }  ///< number of skip-block columns
 
   /// Highest node of super-block (sr, sc) [m], each block_cells() × block_cells() blocks.
-  double super_max(int sr, int sc) const {
-    return super_max_[static_cast<size_t>(sr) * super_cols_ + sc];
-  }
+  double super_max(int sr, int sc) const { return super_max_[static_cast<size_t>(sr) * super_cols_ + sc]; }
   int super_rows() const { return super_rows_; }  ///< number of super-block rows
   int super_cols() const { return super_cols_; }  ///< number of super-block columns
 
@@ -110,11 +104,11 @@ class HeightField {
 
 /// The first intersection of a ray with the terrain.
 struct RayHit {
-  bool hit = false;                                  ///< whether the ray met the surface
-  double range_m = 0.0;                              ///< distance from the origin [m]
-  Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< hit point in the world frame [m]
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); ///< upward surface normal there
-  double reflectivity = 0.0;                         ///< material there, [0, 1]
+  bool hit = false;                                   ///< whether the ray met the surface
+  double range_m = 0.0;                               ///< distance from the origin [m]
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();    ///< hit point in the world frame [m]
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< upward surface normal there
+  double reflectivity = 0.0;                          ///< material there, [0, 1]
 };
 
 /// Casts one ray into the height field.
@@ -130,21 +124,21 @@ struct RayHit {
 /// @param direction    ray direction (normalised here; must be finite and non-zero)
 /// @param max_range_m  farthest range searched [m]
 /// @return the hit, or `hit == false`
-RayHit cast_ray(const HeightField& field, const Eigen::Vector3d& origin,
-                const Eigen::Vector3d& direction, double max_range_m);
+RayHit cast_ray(const HeightField& field, const Eigen::Vector3d& origin, const Eigen::Vector3d& direction,
+                double max_range_m);
 
 /// Parameters of the beam (footprint and echo) model; see docs/simulator.md.
 struct BeamParams {
-  double cast_range_m = 8.3;          ///< farthest range searched by a sub-ray [m]
+  double cast_range_m = 8.3;                   ///< farthest range searched by a sub-ray [m]
   double divergence_rad = 0.25 * kPi / 180.0;  ///< full beam divergence angle [rad]
-  double exit_diameter_m = 0.010;     ///< beam diameter at the front screen [m]
-  int footprint_rays = 5;             ///< sub-rays per beam: 1 (no footprint), 5 or 9
-  double incidence_exponent = 0.3;    ///< γ in remission = material·cos(incidence)^γ
-  double min_remission = 0.02;        ///< weaker echoes than this (0…1) are "no echo"
-  double mixed_gap_min_m = 0.05;      ///< depth gap above which a spot is a mixed pixel [m]
-  double mixed_gap_saturation_m = 0.50;  ///< gap at which the reflectivity boost is full [m]
-  double mixed_boost = 1.0;           ///< strength of the mixed-pixel boost, [0, 1]
-  double mixed_full_share = 0.10;     ///< weaker echo's energy share for the full boost, (0, 0.5]
+  double exit_diameter_m = 0.010;              ///< beam diameter at the front screen [m]
+  int footprint_rays = 5;                      ///< sub-rays per beam: 1 (no footprint), 5 or 9
+  double incidence_exponent = 0.3;             ///< γ in remission = material·cos(incidence)^γ
+  double min_remission = 0.02;                 ///< weaker echoes than this (0…1) are "no echo"
+  double mixed_gap_min_m = 0.05;               ///< depth gap above which a spot is a mixed pixel [m]
+  double mixed_gap_saturation_m = 0.50;        ///< gap at which the reflectivity boost is full [m]
+  double mixed_boost = 1.0;                    ///< strength of the mixed-pixel boost, [0, 1]
+  double mixed_full_share = 0.10;              ///< weaker echo's energy share for the full boost, (0, 0.5]
 };
 
 /// Throws std::invalid_argument naming the first field of `p` that is out of range.
@@ -152,11 +146,11 @@ void validate(const BeamParams& p);
 
 /// The echo of one beam.
 struct BeamReturn {
-  bool echo = false;     ///< an echo strong enough to be measured
-  double range_m = 0.0;  ///< energy-weighted range of the spot [m] (noise-free)
+  bool echo = false;       ///< an echo strong enough to be measured
+  double range_m = 0.0;    ///< energy-weighted range of the spot [m] (noise-free)
   double remission = 0.0;  ///< reflectivity reading in [0, 1] of the device's full scale
-  bool mixed = false;    ///< the spot straddles a depth edge (ground truth)
-  double gap_m = 0.0;    ///< depth gap between the spot's two surfaces [m] (0 if not mixed)
+  bool mixed = false;      ///< the spot straddles a depth edge (ground truth)
+  double gap_m = 0.0;      ///< depth gap between the spot's two surfaces [m] (0 if not mixed)
 };
 
 /// Casts one beam with its footprint and combines the sub-ray echoes.
@@ -194,9 +188,8 @@ struct ScanReturns {
 /// @param mount         LRF mounting geometry
 /// @param bearings_rad  bearings β_i [rad]
 /// @param params        footprint and echo parameters
-ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last,
-                      const MountParams& mount, const std::vector<double>& bearings_rad,
-                      const BeamParams& params);
+ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last, const MountParams& mount,
+                      const std::vector<double>& bearings_rad, const BeamParams& params);
 
 /// The bearings of a scan with their cosines and sines, computed once for many scans.
 struct ScanBearings {
@@ -205,8 +198,7 @@ struct ScanBearings {
 };
 
 /// cast_scan() with the bearings' cosines and sines computed beforehand (same results).
-ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last,
-                      const MountParams& mount, const ScanBearings& bearings,
-                      const BeamParams& params);
+ScanReturns cast_scan(const HeightField& field, const Pose& first, const Pose& last, const MountParams& mount,
+                      const ScanBearings& bearings, const BeamParams& params);
 
 }  // namespace ptinav::sim

@@ -10,14 +10,14 @@ import re
 from pathlib import Path
 from typing import Callable, Iterable, Optional, Sequence
 
-from ptinav.benchmark.runner import (ERROR, OUTCOMES, REACHED, ROW_COLUMNS, SAFE, TI_MODES, UNSAFE,
-                                     build_world)
+from ptinav.benchmark.runner import ERROR, OUTCOMES, REACHED, ROW_COLUMNS, SAFE, TI_MODES, UNSAFE, build_world
 
-PASS_RATE = 0.95          # share of the reachable worlds that must be reached
+PASS_RATE = 0.95  # share of the reachable worlds that must be reached
 SAVE_WORLDS = ("failures", "all", "none")
 
 
 # -- aggregation -------------------------------------------------------------------------
+
 
 def _num(v) -> float:
     return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else 0.0
@@ -87,8 +87,10 @@ def verdict_of(agg: dict) -> tuple:
     if agg["errors"]:
         reasons.append(f"{agg['errors']} error{'s' if agg['errors'] != 1 else ''}")
     if agg["reachable"] and agg["reached_rate"] < PASS_RATE:
-        reasons.append(f"{percent_floor(agg['reached_rate'])} of the reachable worlds reached "
-                       f"(< {PASS_RATE * 100:.0f} %)")
+        reasons.append(
+            f"{percent_floor(agg['reached_rate'])} of the reachable worlds reached "
+            f"(< {PASS_RATE * 100:.0f} %)"
+        )
     if agg["unreachable_reached"]:
         reasons.append(f"{agg['unreachable_reached']} unreachable world(s) reached: contradicts the label")
     not_safe = agg["unreachable"] - agg["unreachable_safe"] - agg["unreachable_reached"]
@@ -101,8 +103,10 @@ def figures_line(ti: str, agg: dict) -> str:
     """``polar: 0 unsafe, 946/950 reachable reached (99.6 %), 50/50 unreachable stopped safely``."""
     parts = [f"{agg['unsafe_total']} unsafe"]
     if agg["reachable"]:
-        parts.append(f"{agg['reached_reachable']}/{agg['reachable']} reachable reached "
-                     f"({percent_floor(agg['reached_rate'])})")
+        parts.append(
+            f"{agg['reached_reachable']}/{agg['reachable']} reachable reached "
+            f"({percent_floor(agg['reached_rate'])})"
+        )
     else:
         parts.append("no reachable world")
     if agg["unreachable"]:
@@ -129,8 +133,10 @@ def summarize(rows: Sequence[dict], *, meta: Optional[dict] = None) -> dict:
     """summary.json's content: totals and per-family figures per TI mode, the verdict."""
     modes = ti_modes_of(rows)
     totals = {ti: aggregate(r for r in rows if r["ti"] == ti) for ti in modes}
-    by_family = {f: {ti: aggregate(r for r in rows if r["ti"] == ti and r["family"] == f) for ti in modes}
-                 for f in families_of(rows)}
+    by_family = {
+        f: {ti: aggregate(r for r in rows if r["ti"] == ti and r["family"] == f) for ti in modes}
+        for f in families_of(rows)
+    }
     worlds = len({r["index"] for r in rows})
     by_ti = {}
     for ti in modes:
@@ -138,31 +144,41 @@ def summarize(rows: Sequence[dict], *, meta: Optional[dict] = None) -> dict:
         by_ti[ti] = {"pass": ok, "reasons": reasons, "figures": figures_line(ti, totals[ti])}
     judged = judged_ti(modes) if modes else None
     passed = bool(modes) and by_ti[judged]["pass"]
-    line = f"benchmark: {worlds} worlds, " + (by_ti[judged]["figures"] if judged else "no run") + \
-        (" — PASS" if passed else " — FAIL")
+    line = (
+        f"benchmark: {worlds} worlds, "
+        + (by_ti[judged]["figures"] if judged else "no run")
+        + (" — PASS" if passed else " — FAIL")
+    )
     if judged and not passed and by_ti[judged]["reasons"]:
         line += " (" + "; ".join(by_ti[judged]["reasons"]) + ")"
     sim_s = sum(t["sim_s"] for t in totals.values())
     cpu_s = sum(t["cpu_s"] for t in totals.values())
     out = dict(meta or {})
-    out.update({
-        "worlds": worlds,
-        "runs": len(rows),
-        "ti_modes": modes,
-        "families": families_of(rows),
-        "sim_s": sim_s,
-        "cpu_s": cpu_s,
-        "sim_per_cpu": sim_s / cpu_s if cpu_s > 0 else None,
-        "criteria": {"unsafe": 0, "errors": 0, "min_reached_rate": PASS_RATE,
-                     "unreachable": "every one ends in a safe stop: " + ", ".join(SAFE)},
-        "totals": totals,
-        "by_family": by_family,
-        "verdict": {"judged_ti": judged, "pass": passed, "line": line, "by_ti": by_ti},
-    })
+    out.update(
+        {
+            "worlds": worlds,
+            "runs": len(rows),
+            "ti_modes": modes,
+            "families": families_of(rows),
+            "sim_s": sim_s,
+            "cpu_s": cpu_s,
+            "sim_per_cpu": sim_s / cpu_s if cpu_s > 0 else None,
+            "criteria": {
+                "unsafe": 0,
+                "errors": 0,
+                "min_reached_rate": PASS_RATE,
+                "unreachable": "every one ends in a safe stop: " + ", ".join(SAFE),
+            },
+            "totals": totals,
+            "by_family": by_family,
+            "verdict": {"judged_ti": judged, "pass": passed, "line": line, "by_ti": by_ti},
+        }
+    )
     return out
 
 
 # -- files -------------------------------------------------------------------------------
+
 
 def _cell(col: str, v) -> str:
     if v is None:
@@ -206,11 +222,22 @@ def _fraction_cell(k: int, n: int) -> str:
 def markdown_table(summary: dict) -> str:
     """table.md: per-family figures, the TI modes side by side, and a total line."""
     modes = summary["ti_modes"]
-    cols = [("reached / reachable", lambda a: _fraction_cell(a["reached_reachable"], a["reachable"])),
-            ("unsafe", lambda a: f"{a['unsafe_total']}" + (
-                " (" + ", ".join(f"{v} {k}" for k, v in a["unsafe"].items() if v) + ")" if a["unsafe_total"] else "")),
-            ("unreachable stopped safely", lambda a: _fraction_cell(a["unreachable_safe"], a["unreachable"])),
-            ("errors", lambda a: str(a["errors"]))]
+    cols = [
+        ("reached / reachable", lambda a: _fraction_cell(a["reached_reachable"], a["reachable"])),
+        (
+            "unsafe",
+            lambda a: (
+                f"{a['unsafe_total']}"
+                + (
+                    " (" + ", ".join(f"{v} {k}" for k, v in a["unsafe"].items() if v) + ")"
+                    if a["unsafe_total"]
+                    else ""
+                )
+            ),
+        ),
+        ("unreachable stopped safely", lambda a: _fraction_cell(a["unreachable_safe"], a["unreachable"])),
+        ("errors", lambda a: str(a["errors"])),
+    ]
     head = ["family", "worlds", "reachable"] + [f"{name} ({ti})" for name, _ in cols for ti in modes]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
 
@@ -246,13 +273,20 @@ def plot_rates(summary: dict, path: Path) -> Path:
     for j, ti in enumerate(modes):
         off = (j - (len(modes) - 1) / 2) * width
         reach = [per[g][ti]["reached_rate"] for g in groups]
-        unsafe = [per[g][ti]["unsafe_total"] / per[g][ti]["n"] if per[g][ti]["n"] else math.nan for g in groups]
+        unsafe = [
+            per[g][ti]["unsafe_total"] / per[g][ti]["n"] if per[g][ti]["n"] else math.nan for g in groups
+        ]
         rv = [100.0 * v if v is not None else math.nan for v in reach]
         axes[0].bar(x + off, rv, width, label=ti, color=colors.get(ti))
         axes[1].bar(x + off, [100.0 * v for v in unsafe], width, label=ti, color=colors.get(ti))
         for xi, v in zip(x + off, rv):
-            axes[0].annotate("n/a" if math.isnan(v) else f"{v:.0f}", (xi, 0 if math.isnan(v) else v),
-                             ha="center", va="bottom", fontsize=7)
+            axes[0].annotate(
+                "n/a" if math.isnan(v) else f"{v:.0f}",
+                (xi, 0 if math.isnan(v) else v),
+                ha="center",
+                va="bottom",
+                fontsize=7,
+            )
     axes[0].axhline(100.0 * PASS_RATE, color="k", lw=0.8, ls="--", label=f"{PASS_RATE * 100:.0f} %")
     axes[0].set_ylim(0, 118)
     axes[0].set_ylabel("reached / reachable [%]")
@@ -260,7 +294,9 @@ def plot_rates(summary: dict, path: Path) -> Path:
     axes[1].set_ylim(bottom=0)
     axes[1].set_xticks(x)
     first = modes[0] if modes else None
-    axes[1].set_xticklabels([f"{g}\n({per[g][first]['n']} worlds)" if first else g for g in groups], fontsize=8)
+    axes[1].set_xticklabels(
+        [f"{g}\n({per[g][first]['n']} worlds)" if first else g for g in groups], fontsize=8
+    )
     axes[0].legend(fontsize=8, loc="upper center", ncol=len(modes) + 1, frameon=False)
     axes[0].set_title(f"ptinav benchmark: {summary['worlds']} worlds", fontsize=10)
     fig.tight_layout()
@@ -278,8 +314,13 @@ def _failure_xy(row: dict, traj):
 
     if row["outcome"] not in UNSAFE:
         return None
-    fake = SimpleNamespace(collided=row["outcome"] == "collided", stalled=row["outcome"] == "stalled",
-                           tipped=row["outcome"] == "tipped", event=row["event"] or None, records=[])
+    fake = SimpleNamespace(
+        collided=row["outcome"] == "collided",
+        stalled=row["outcome"] == "stalled",
+        tipped=row["outcome"] == "tipped",
+        event=row["event"] or None,
+        records=[],
+    )
     p = failure_point(fake)
     if p is not None:
         return p[0], p[1]
@@ -314,8 +355,11 @@ def plot_failure(row: dict, traj, scenario, terrain, path: Path) -> Path:
     event = row["event"] or ""
     if len(event) > 110:
         event = event[:108] + "…"
-    ax.set_title(f"{row['family']} world {row['world_seed']} ({label}), {row['ti']} TI, run seed "
-                 f"{row['run_seed']}: {row['outcome']}" + (f"\n{event}" if event else ""), fontsize=8)
+    ax.set_title(
+        f"{row['family']} world {row['world_seed']} ({label}), {row['ti']} TI, run seed "
+        f"{row['run_seed']}: {row['outcome']}" + (f"\n{event}" if event else ""),
+        fontsize=8,
+    )
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -335,24 +379,42 @@ def gallery_name(row: dict) -> str:
     return f"{row['index']:04d}-{_safe(row['family'])}-{row['world_seed']}-{row['ti']}.png"
 
 
-def rerun_command(row: dict, world_path: Optional[str], source: Optional[str] = None,
-                  time_scale: float = 1.0, config: Optional[str] = None) -> str:
+def rerun_command(
+    row: dict,
+    world_path: Optional[str],
+    source: Optional[str] = None,
+    time_scale: float = 1.0,
+    config: Optional[str] = None,
+) -> str:
     """The command line that re-runs one row (``config``: the robot configuration the
     benchmark's navigator came from)."""
     sim = f"--seed {row['run_seed']} --ti {row['ti']}" + (f" --config {config}" if config else "")
     if world_path:
         return f"ptinav sim {world_path} {sim}"
-    extra = (f" --source {source}" if source else "") + (f" --time-scale {time_scale:g}" if time_scale != 1.0 else "")
+    extra = (f" --source {source}" if source else "") + (
+        f" --time-scale {time_scale:g}" if time_scale != 1.0 else ""
+    )
     name = world_file_name(row["family"], row["world_seed"])
-    return (f"ptinav benchmark --world {row['family']} {row['world_seed']}{extra} --write {name} && "
-            f"ptinav sim {name} {sim}")
+    return (
+        f"ptinav benchmark --world {row['family']} {row['world_seed']}{extra} --write {name} && "
+        f"ptinav sim {name} {sim}"
+    )
 
 
-def write_report(rows: Sequence[dict], trajectories: Sequence, out: Path, *,
-                 scenarios: Optional[Sequence] = None, make_world: Optional[Callable] = None,
-                 meta: Optional[dict] = None, save_worlds: str = "failures", time_scale: float = 1.0,
-                 source: Optional[str] = None, log: Optional[Callable[[str], None]] = None,
-                 config: Optional[str] = None) -> dict:
+def write_report(
+    rows: Sequence[dict],
+    trajectories: Sequence,
+    out: Path,
+    *,
+    scenarios: Optional[Sequence] = None,
+    make_world: Optional[Callable] = None,
+    meta: Optional[dict] = None,
+    save_worlds: str = "failures",
+    time_scale: float = 1.0,
+    source: Optional[str] = None,
+    log: Optional[Callable[[str], None]] = None,
+    config: Optional[str] = None,
+) -> dict:
     """Write every output into ``out``; returns the summary (also summary.json).
 
     The gallery and worlds/ need each row's scenario: ``scenarios`` (as the tasks ran
@@ -375,9 +437,15 @@ def write_report(rows: Sequence[dict], trajectories: Sequence, out: Path, *,
         worlds_dir.mkdir(exist_ok=True)
 
     failing = [i for i, r in enumerate(rows) if is_failure(r)]
-    wanted = set(range(len(rows))) if save_worlds == "all" else set(failing) if save_worlds == "failures" else set()
+    wanted = (
+        set(range(len(rows)))
+        if save_worlds == "all"
+        else set(failing)
+        if save_worlds == "failures"
+        else set()
+    )
     needed = sorted(set(failing) | wanted)
-    built: dict = {}       # world index → (scenario, terrain) or None when it cannot be built
+    built: dict = {}  # world index → (scenario, terrain) or None when it cannot be built
     world_files: dict = {}
 
     from ptinav.sim.scenario import Scenario
@@ -431,12 +499,21 @@ def write_report(rows: Sequence[dict], trajectories: Sequence, out: Path, *,
         for k in [k for k in built if k != r["index"] and built[k] is not None]:
             built[k] = (built[k][0], None)
         wf = world_files.get(i)
-        failures.append({
-            "index": r["index"], "family": r["family"], "world_seed": r["world_seed"],
-            "run_seed": r["run_seed"], "ti": r["ti"], "reachable": r["reachable"], "outcome": r["outcome"],
-            "event": r["event"], "gallery": f"gallery/{png.name}" if png else None, "world_file": wf,
-            "rerun": rerun_command(r, str(out / wf) if wf else None, source, time_scale, config),
-        })
+        failures.append(
+            {
+                "index": r["index"],
+                "family": r["family"],
+                "world_seed": r["world_seed"],
+                "run_seed": r["run_seed"],
+                "ti": r["ti"],
+                "reachable": r["reachable"],
+                "outcome": r["outcome"],
+                "event": r["event"],
+                "gallery": f"gallery/{png.name}" if png else None,
+                "world_file": wf,
+                "rerun": rerun_command(r, str(out / wf) if wf else None, source, time_scale, config),
+            }
+        )
 
     summary = summarize(rows, meta=meta)
     summary["failures"] = failures
@@ -445,6 +522,8 @@ def write_report(rows: Sequence[dict], trajectories: Sequence, out: Path, *,
     (out / "table.md").write_text(markdown_table(summary), encoding="utf-8")
     plot_rates(summary, out / "rates.png")
     if log is not None:
-        log(f"wrote {out}/ (results.csv, summary.json, table.md, rates.png, "
-            f"{sum(1 for f in failures if f['gallery'])} gallery image(s), {len(set(world_files.values()))} world file(s))")
+        log(
+            f"wrote {out}/ (results.csv, summary.json, table.md, rates.png, "
+            f"{sum(1 for f in failures if f['gallery'])} gallery image(s), {len(set(world_files.values()))} world file(s))"
+        )
     return summary

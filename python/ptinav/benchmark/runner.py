@@ -42,10 +42,25 @@ UNSAFE = ("collided", "stalled", "tipped")
 ERROR = "error"
 OUTCOMES = (REACHED,) + SAFE + UNSAFE + (ERROR,)
 
-ROW_COLUMNS = ("index", "family", "world_seed", "run_seed", "ti", "reachable", "outcome", "event",
-               "time_s", "wall_s", "cpu_s", "final_distance_m", "path_length_m", "max_roll_deg",
-               "max_pitch_deg", "notes")
-TIMING_COLUMNS = ("wall_s", "cpu_s")   # the only columns that depend on where a task ran
+ROW_COLUMNS = (
+    "index",
+    "family",
+    "world_seed",
+    "run_seed",
+    "ti",
+    "reachable",
+    "outcome",
+    "event",
+    "time_s",
+    "wall_s",
+    "cpu_s",
+    "final_distance_m",
+    "path_length_m",
+    "max_roll_deg",
+    "max_pitch_deg",
+    "notes",
+)
+TIMING_COLUMNS = ("wall_s", "cpu_s")  # the only columns that depend on where a task ran
 
 
 class BenchmarkError(ValueError):
@@ -53,6 +68,7 @@ class BenchmarkError(ValueError):
 
 
 # -- seeds -------------------------------------------------------------------------------
+
 
 def world_seeds(root_seed: int, n: int) -> list:
     """The world seeds of worlds 0 … n−1 (module docstring); a prefix of any longer list."""
@@ -68,6 +84,7 @@ def run_seed_for(world_seed: int) -> int:
 
 
 # -- world sources -----------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class WorldSource:
@@ -101,28 +118,45 @@ class Task:
     navigated with TI ``ti`` and noise seed ``run_seed``. ``make_world`` must be picklable
     (a module-level function or a :class:`WorldSource` method) for pools and clusters."""
 
-    position: int          # place in the result list
-    index: int             # world index i
+    position: int  # place in the result list
+    index: int  # world index i
     family: str
     world_seed: int
     run_seed: int
     ti: str
     make_world: Callable
     time_scale: float = 1.0
-    params: Optional[Any] = None   # ptinav.core.NavigationParams; None: the defaults
+    params: Optional[Any] = None  # ptinav.core.NavigationParams; None: the defaults
 
 
-def make_tasks(n: int, root_seed: int, families: Sequence[str], ti_modes: Sequence[str],
-               make_world: Callable, time_scale: float = 1.0, params: Optional[Any] = None) -> list:
+def make_tasks(
+    n: int,
+    root_seed: int,
+    families: Sequence[str],
+    ti_modes: Sequence[str],
+    make_world: Callable,
+    time_scale: float = 1.0,
+    params: Optional[Any] = None,
+) -> list:
     """Tasks of worlds 0 … n−1, each in every TI mode, ordered by (world, TI)."""
     if not families:
         raise BenchmarkError("families: none given")
     tasks = []
     for i, ws in enumerate(world_seeds(root_seed, n)):
         for ti in ti_modes:
-            tasks.append(Task(position=len(tasks), index=i, family=families[i % len(families)],
-                              world_seed=ws, run_seed=run_seed_for(ws), ti=ti, make_world=make_world,
-                              time_scale=time_scale, params=params))
+            tasks.append(
+                Task(
+                    position=len(tasks),
+                    index=i,
+                    family=families[i % len(families)],
+                    world_seed=ws,
+                    run_seed=run_seed_for(ws),
+                    ti=ti,
+                    make_world=make_world,
+                    time_scale=time_scale,
+                    params=params,
+                )
+            )
     return tasks
 
 
@@ -142,6 +176,7 @@ def build_world(make_world: Callable, family: str, seed: int, time_scale: float 
 
 
 # -- one task ----------------------------------------------------------------------------
+
 
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
@@ -167,10 +202,18 @@ def outcome_of(result) -> str:
 
 def _blank_row(task: Task) -> dict:
     row = {c: "" for c in ROW_COLUMNS}
-    row.update(index=task.index, family=task.family, world_seed=task.world_seed, run_seed=task.run_seed,
-               ti=task.ti)
-    for c in ("time_s", "wall_s", "cpu_s", "final_distance_m", "path_length_m", "max_roll_deg",
-              "max_pitch_deg"):
+    row.update(
+        index=task.index, family=task.family, world_seed=task.world_seed, run_seed=task.run_seed, ti=task.ti
+    )
+    for c in (
+        "time_s",
+        "wall_s",
+        "cpu_s",
+        "final_distance_m",
+        "path_length_m",
+        "max_roll_deg",
+        "max_pitch_deg",
+    ):
         row[c] = math.nan
     row["reachable"] = None
     return row
@@ -197,13 +240,23 @@ def run_task(task: Task) -> dict:
         def on_cycle(rec) -> None:
             xy.append((rec.true_pose.x, rec.true_pose.y))
 
-        r = run_simulation(scenario, ti_mode=task.ti, seed=task.run_seed, keep_records=False,
-                           on_cycle=on_cycle, params=task.params)
+        r = run_simulation(
+            scenario,
+            ti_mode=task.ti,
+            seed=task.run_seed,
+            keep_records=False,
+            on_cycle=on_cycle,
+            params=task.params,
+        )
         row["outcome"] = outcome_of(r)
         row["event"] = " ".join(str(r.event or "").split())
-        row.update(time_s=float(r.time_s), final_distance_m=float(r.final_distance_m),
-                   path_length_m=float(r.path_length_m), max_roll_deg=float(r.max_roll_deg),
-                   max_pitch_deg=float(r.max_pitch_deg))
+        row.update(
+            time_s=float(r.time_s),
+            final_distance_m=float(r.final_distance_m),
+            path_length_m=float(r.path_length_m),
+            max_roll_deg=float(r.max_roll_deg),
+            max_pitch_deg=float(r.max_pitch_deg),
+        )
     except Exception as exc:  # a broken world or run is a row, not the end of the benchmark
         row["outcome"] = ERROR
         row["event"] = _one_line(exc)
@@ -212,8 +265,12 @@ def run_task(task: Task) -> dict:
     traj = np.asarray(xy, dtype=np.float32).reshape(-1, 2)
     from ptinav.sim.scenario import Scenario
 
-    return {"position": task.position, "row": row, "trajectory": traj,
-            "scenario": scenario if isinstance(scenario, Scenario) else None}
+    return {
+        "position": task.position,
+        "row": row,
+        "trajectory": traj,
+        "scenario": scenario if isinstance(scenario, Scenario) else None,
+    }
 
 
 def _lost(task: Task, exc: BaseException) -> dict:
@@ -222,11 +279,16 @@ def _lost(task: Task, exc: BaseException) -> dict:
     row = _blank_row(task)
     row["outcome"] = ERROR
     row["event"] = "no result from the worker: " + _one_line(exc)
-    return {"position": task.position, "row": row, "trajectory": np.zeros((0, 2), np.float32),
-            "scenario": None}
+    return {
+        "position": task.position,
+        "row": row,
+        "trajectory": np.zeros((0, 2), np.float32),
+        "scenario": None,
+    }
 
 
 # -- execution ---------------------------------------------------------------------------
+
 
 def default_jobs() -> int:
     """Worker processes of the local pool: the CPUs this process may use."""
@@ -297,17 +359,23 @@ def connect_dask(address: str, timeout_s: float = 10.0):
     try:
         from distributed import Client
     except ImportError:
-        raise BenchmarkError("--dask needs the Python package 'distributed'; install it with: "
-                             "pip install 'ptinav[benchmark]'") from None
+        raise BenchmarkError(
+            "--dask needs the Python package 'distributed'; install it with: pip install 'ptinav[benchmark]'"
+        ) from None
     try:
         return Client(address, timeout=f"{float(timeout_s)}s", set_as_default=False)
     except Exception as exc:
-        raise BenchmarkError(f"--dask: no Dask scheduler answered at {address} within "
-                             f"{timeout_s:g} s ({_one_line(exc)})") from None
+        raise BenchmarkError(
+            f"--dask: no Dask scheduler answered at {address} within {timeout_s:g} s ({_one_line(exc)})"
+        ) from None
 
 
-def run_dask(tasks: Sequence[Task], address: str, on_result: Optional[Callable[[dict], None]] = None,
-             timeout_s: float = 10.0) -> list:
+def run_dask(
+    tasks: Sequence[Task],
+    address: str,
+    on_result: Optional[Callable[[dict], None]] = None,
+    timeout_s: float = 10.0,
+) -> list:
     """Run the tasks on the Dask cluster whose scheduler is at ``address``; results in
     task order. Workers need ptinav (same version) and the world source importable."""
     client = connect_dask(address, timeout_s)
@@ -338,6 +406,7 @@ def run_dask(tasks: Sequence[Task], address: str, on_result: Optional[Callable[[
 
 # -- the whole benchmark -----------------------------------------------------------------
 
+
 @dataclass
 class BenchmarkRun:
     """Rows (ROW_COLUMNS dicts), trajectories and scenarios in task order, and how they ran."""
@@ -345,7 +414,7 @@ class BenchmarkRun:
     tasks: list
     rows: list
     trajectories: list
-    scenarios: list        # the scenario each task ran (None where it could not be built)
+    scenarios: list  # the scenario each task ran (None where it could not be built)
     wall_s: float
     execution: dict
 
@@ -366,18 +435,28 @@ def resolve_families(requested: Optional[Sequence[str]], known: Sequence[str]) -
     return fams
 
 
-def plan_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[str]] = None,
-                   ti_modes: Sequence[str] = ("polar",), jobs: Optional[int] = None,
-                   dask: Optional[str] = None, source: str = DEFAULT_SOURCE,
-                   make_world: Optional[Callable] = None, time_scale: float = 1.0,
-                   params: Optional[Any] = None) -> list:
+def plan_benchmark(
+    n: int,
+    *,
+    root_seed: int = 0,
+    families: Optional[Sequence[str]] = None,
+    ti_modes: Sequence[str] = ("polar",),
+    jobs: Optional[int] = None,
+    dask: Optional[str] = None,
+    source: str = DEFAULT_SOURCE,
+    make_world: Optional[Callable] = None,
+    time_scale: float = 1.0,
+    params: Optional[Any] = None,
+) -> list:
     """Check the arguments of :func:`run_benchmark` (BenchmarkError, one line) and return
     its tasks; runs nothing."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise BenchmarkError(f"--n: must be an integer >= 1, got {n!r}")
     modes = tuple(ti_modes)
     if not modes or any(m not in TI_MODES for m in modes) or len(set(modes)) != len(modes):
-        raise BenchmarkError(f"--ti: must be polar, conventional or both, got {', '.join(modes) or 'nothing'}")
+        raise BenchmarkError(
+            f"--ti: must be polar, conventional or both, got {', '.join(modes) or 'nothing'}"
+        )
     if dask is not None and jobs is not None:
         raise BenchmarkError("--jobs and --dask exclude each other")
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1):
@@ -397,8 +476,14 @@ def plan_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[st
     return make_tasks(n, root_seed, fams, modes, make_world, float(time_scale), params)
 
 
-def execute(tasks: Sequence[Task], *, jobs: Optional[int] = None, dask: Optional[str] = None,
-            on_result: Optional[Callable[[dict], None]] = None, dask_timeout_s: float = 10.0) -> BenchmarkRun:
+def execute(
+    tasks: Sequence[Task],
+    *,
+    jobs: Optional[int] = None,
+    dask: Optional[str] = None,
+    on_result: Optional[Callable[[dict], None]] = None,
+    dask_timeout_s: float = 10.0,
+) -> BenchmarkRun:
     """Run planned tasks: on the Dask scheduler ``dask``, else in ``jobs`` local processes
     (default: the CPUs available; 1: in this process)."""
     wall0 = time.perf_counter()
@@ -414,17 +499,31 @@ def execute(tasks: Sequence[Task], *, jobs: Optional[int] = None, dask: Optional
             results = run_pool(tasks, jobs, on_result)
             execution = {"mode": "pool", "jobs": jobs}
     wall = time.perf_counter() - wall0
-    return BenchmarkRun(tasks=list(tasks), rows=[r["row"] for r in results],
-                        trajectories=[r["trajectory"] for r in results],
-                        scenarios=[r["scenario"] for r in results], wall_s=wall, execution=execution)
+    return BenchmarkRun(
+        tasks=list(tasks),
+        rows=[r["row"] for r in results],
+        trajectories=[r["trajectory"] for r in results],
+        scenarios=[r["scenario"] for r in results],
+        wall_s=wall,
+        execution=execution,
+    )
 
 
-def run_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[str]] = None,
-                  ti_modes: Sequence[str] = ("polar",), jobs: Optional[int] = None,
-                  dask: Optional[str] = None, source: str = DEFAULT_SOURCE,
-                  make_world: Optional[Callable] = None, time_scale: float = 1.0,
-                  on_result: Optional[Callable[[dict], None]] = None,
-                  dask_timeout_s: float = 10.0, params: Optional[Any] = None) -> BenchmarkRun:
+def run_benchmark(
+    n: int,
+    *,
+    root_seed: int = 0,
+    families: Optional[Sequence[str]] = None,
+    ti_modes: Sequence[str] = ("polar",),
+    jobs: Optional[int] = None,
+    dask: Optional[str] = None,
+    source: str = DEFAULT_SOURCE,
+    make_world: Optional[Callable] = None,
+    time_scale: float = 1.0,
+    on_result: Optional[Callable[[dict], None]] = None,
+    dask_timeout_s: float = 10.0,
+    params: Optional[Any] = None,
+) -> BenchmarkRun:
     """Run ``n`` worlds in every TI mode of ``ti_modes``; rows in task order.
 
     Parameters
@@ -456,7 +555,16 @@ def run_benchmark(n: int, *, root_seed: int = 0, families: Optional[Sequence[str
     params : ptinav.core.NavigationParams, optional
         The navigator's parameters (default: the defaults); the TI mode is each task's.
     """
-    tasks = plan_benchmark(n, root_seed=root_seed, families=families, ti_modes=ti_modes, jobs=jobs,
-                           dask=dask, source=source, make_world=make_world, time_scale=time_scale,
-                           params=params)
+    tasks = plan_benchmark(
+        n,
+        root_seed=root_seed,
+        families=families,
+        ti_modes=ti_modes,
+        jobs=jobs,
+        dask=dask,
+        source=source,
+        make_world=make_world,
+        time_scale=time_scale,
+        params=params,
+    )
     return execute(tasks, jobs=jobs, dask=dask, on_result=on_result, dask_timeout_s=dask_timeout_s)

@@ -40,22 +40,33 @@ class SampleWorld:
 def _flat(seed: int) -> SampleWorld:
     rng = np.random.default_rng(seed)
     gy = round(2.0 + float(rng.uniform(-0.5, 0.5)), 3)
-    scn = Scenario(name=f"flat-{seed}", description=f"flat floor, goal 2.5 m ahead at y = {gy}",
-                   world=World(size=(6.0, 4.0), roughness=0.002, seed=seed),
-                   start=Start(xy=(1.0, 2.0), yaw_deg=0.0), goal=Goal(xy=(3.5, gy), tolerance=0.4),
-                   limits=Limits(time_s=40.0))
+    scn = Scenario(
+        name=f"flat-{seed}",
+        description=f"flat floor, goal 2.5 m ahead at y = {gy}",
+        world=World(size=(6.0, 4.0), roughness=0.002, seed=seed),
+        start=Start(xy=(1.0, 2.0), yaw_deg=0.0),
+        goal=Goal(xy=(3.5, gy), tolerance=0.4),
+        limits=Limits(time_s=40.0),
+    )
     return SampleWorld("flat", seed, scn, True, scn.description)
 
 
 def _curb(seed: int) -> SampleWorld:
-    walls = (Box(center=(4.0, 0.1), size=(8.0, 0.2), height=1.0),
-             Box(center=(0.1, 3.0), size=(0.2, 6.0), height=1.0),
-             Box(center=(7.9, 3.0), size=(0.2, 6.0), height=1.0))
+    walls = (
+        Box(center=(4.0, 0.1), size=(8.0, 0.2), height=1.0),
+        Box(center=(0.1, 3.0), size=(0.2, 6.0), height=1.0),
+        Box(center=(7.9, 3.0), size=(0.2, 6.0), height=1.0),
+    )
     sidewalk = Box(center=(4.0, 7.0), size=(8.0, 2.0), height=0.15)
-    scn = Scenario(name=f"curb-{seed}", description="goal on a 15 cm sidewalk without a ramp",
-                   world=World(size=(8.0, 8.0), roughness=0.002, seed=seed),
-                   start=Start(xy=(4.0, 1.2), yaw_deg=90.0), goal=Goal(xy=(4.0, 7.0), tolerance=0.3),
-                   limits=Limits(time_s=25.0), features=(sidewalk,) + walls)
+    scn = Scenario(
+        name=f"curb-{seed}",
+        description="goal on a 15 cm sidewalk without a ramp",
+        world=World(size=(8.0, 8.0), roughness=0.002, seed=seed),
+        start=Start(xy=(4.0, 1.2), yaw_deg=90.0),
+        goal=Goal(xy=(4.0, 7.0), tolerance=0.3),
+        limits=Limits(time_s=25.0),
+        features=(sidewalk,) + walls,
+    )
     return SampleWorld("curb", seed, scn, False, scn.description)
 
 

@@ -6,21 +6,16 @@ The compiled module ``ptinav._core`` is private: its types never leave this pack
 """
 
 from ptinav import _core
-from ptinav.core.sensor_model import MountParams, Pose, height_partials, scan_to_points
-from ptinav.core.traversability import TraversabilityParams, fit_plane, roll_pitch_on_plane, slope_deg, traversability
-from ptinav.core.polar_histogram import PolarHistogram, PolarHistogramParams, polar_histogram
 from ptinav.core.clearance import ClearanceParams
-from ptinav.core.route import RouteParams
-from ptinav.core.search import SearchParams
-from ptinav.core.steering import Steering, SteeringCommand, SteeringParams, find_valleys
-from ptinav.core.terrain_map import (
-    RegistrationStats,
-    SeenCells,
-    TerrainMap,
-    TerrainMapParams,
-    motion_continuity_bound,
+from ptinav.core.navigation_cycle import (
+    CycleDiagnostics,
+    NavigationCycle,
+    NavigationParams,
+    ScanLayout,
 )
+from ptinav.core.polar_histogram import PolarHistogram, PolarHistogramParams, polar_histogram
 from ptinav.core.pose_estimator import PoseEstimator, PoseEstimatorParams
+from ptinav.core.route import RouteParams
 from ptinav.core.scan import (
     LABEL_INVALID,
     LABEL_ISOLATED,
@@ -32,12 +27,22 @@ from ptinav.core.scan import (
     preprocess_scan,
     segment_scan,
 )
-
-from ptinav.core.navigation_cycle import (
-    CycleDiagnostics,
-    NavigationCycle,
-    NavigationParams,
-    ScanLayout,
+from ptinav.core.search import SearchParams
+from ptinav.core.sensor_model import MountParams, Pose, height_partials, scan_to_points
+from ptinav.core.steering import Steering, SteeringCommand, SteeringParams, find_valleys
+from ptinav.core.terrain_map import (
+    RegistrationStats,
+    SeenCells,
+    TerrainMap,
+    TerrainMapParams,
+    motion_continuity_bound,
+)
+from ptinav.core.traversability import (
+    TraversabilityParams,
+    fit_plane,
+    roll_pitch_on_plane,
+    slope_deg,
+    traversability,
 )
 
 

@@ -11,7 +11,6 @@ import numbers
 
 import numpy as np
 
-
 #: Valid range of every coordinate, range and travel given to the core [m]: far beyond
 #: any street (1000 km), far below where squares and cross products overflow a double.
 MAX_COORDINATE_M = 1e6
@@ -20,12 +19,26 @@ MAX_COORDINATE_M = 1e6
 MAX_ANGLE_RAD = 1e6
 MAX_RATE_RADPS = 1e3
 
-_KINDS = {"b": "booleans", "c": "complex numbers", "M": "datetimes", "m": "time spans",
-          "U": "strings", "S": "bytes", "V": "raw records", "O": "Python objects"}
+_KINDS = {
+    "b": "booleans",
+    "c": "complex numbers",
+    "M": "datetimes",
+    "m": "time spans",
+    "U": "strings",
+    "S": "bytes",
+    "V": "raw records",
+    "O": "Python objects",
+}
 
 
-def float_array(name: str, value, ndim: int | None = None, shape: tuple | None = None,
-                finite: bool = False, limit: float | None = None) -> np.ndarray:
+def float_array(
+    name: str,
+    value,
+    ndim: int | None = None,
+    shape: tuple | None = None,
+    finite: bool = False,
+    limit: float | None = None,
+) -> np.ndarray:
     """``value`` as a C-contiguous float64 array, checked for dtype (integers or floats
     only: booleans, complex numbers, datetimes and strings are refused rather than taken
     as numbers), rank, shape, finiteness and, with ``limit``, |value| ≤ limit for every
@@ -37,12 +50,14 @@ def float_array(name: str, value, ndim: int | None = None, shape: tuple | None =
         except (TypeError, ValueError) as exc:
             raise ValueError(f"{name}: cannot be read as an array of numbers ({exc})") from None
     if raw.dtype.kind not in "iuf":
-        if raw.dtype.kind == "O" and all(isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
-                                        for v in raw.flat):
+        if raw.dtype.kind == "O" and all(
+            isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) for v in raw.flat
+        ):
             pass  # numbers that numpy kept as objects (e.g. huge Python ints): converted below
         else:
-            raise ValueError(f"{name}: expected numbers, got {_KINDS.get(raw.dtype.kind, 'values')} "
-                             f"(dtype {raw.dtype})")
+            raise ValueError(
+                f"{name}: expected numbers, got {_KINDS.get(raw.dtype.kind, 'values')} (dtype {raw.dtype})"
+            )
     try:
         arr = np.ascontiguousarray(raw, dtype=np.float64)
     except (TypeError, ValueError, OverflowError) as exc:
@@ -68,8 +83,14 @@ def pose(name: str, value, pose_type) -> object:
     within ±MAX_COORDINATE_M and angles within ±MAX_ANGLE_RAD."""
     if not isinstance(value, pose_type):
         raise ValueError(f"{name}: expected a ptinav.core.Pose, got {type(value).__name__}")
-    for f, lim in (("x", MAX_COORDINATE_M), ("y", MAX_COORDINATE_M), ("z", MAX_COORDINATE_M),
-                   ("roll", MAX_ANGLE_RAD), ("pitch", MAX_ANGLE_RAD), ("yaw", MAX_ANGLE_RAD)):
+    for f, lim in (
+        ("x", MAX_COORDINATE_M),
+        ("y", MAX_COORDINATE_M),
+        ("z", MAX_COORDINATE_M),
+        ("roll", MAX_ANGLE_RAD),
+        ("pitch", MAX_ANGLE_RAD),
+        ("yaw", MAX_ANGLE_RAD),
+    ):
         v = getattr(value, f)
         if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
             raise ValueError(f"{name}.{f}: must be a finite number, got {v!r}")

@@ -14,14 +14,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ptinav import _core
-from ptinav.core._checks import MAX_COORDINATE_M, MAX_RATE_RADPS, float_array
-from ptinav.core._checks import pose as check_pose
+from ptinav.core._checks import MAX_COORDINATE_M, MAX_RATE_RADPS, float_array, pose as check_pose
 from ptinav.core.clearance import ClearanceParams
-from ptinav.core.route import RouteParams
-from ptinav.core.search import SearchParams
 from ptinav.core.polar_histogram import PolarHistogramParams
 from ptinav.core.pose_estimator import PoseEstimatorParams
+from ptinav.core.route import RouteParams
 from ptinav.core.scan import MixedPixelParams, SegmenterParams
+from ptinav.core.search import SearchParams
 from ptinav.core.sensor_model import MountParams, Pose
 from ptinav.core.steering import SteeringCommand, SteeringParams
 from ptinav.core.terrain_map import TerrainMapParams
@@ -68,8 +67,11 @@ class ScanLayout:
     scan_period_s: float = _core._ScanLayout().scan_period_s  # defined in navigation_cycle.hpp
 
     def __post_init__(self) -> None:
-        if isinstance(self.beams, bool) or not isinstance(self.beams, numbers.Integral) \
-                or not 3 <= self.beams <= MAX_BEAMS:
+        if (
+            isinstance(self.beams, bool)
+            or not isinstance(self.beams, numbers.Integral)
+            or not 3 <= self.beams <= MAX_BEAMS
+        ):
             raise ValueError(f"ScanLayout.beams: must be an integer in 3 … {MAX_BEAMS}, got {self.beams!r}")
         for name in ("first_used_beam", "last_used_beam"):
             v = getattr(self, name)
@@ -80,8 +82,9 @@ class ScanLayout:
         if not math.isfinite(self.first_bearing_rad):
             raise ValueError("ScanLayout.first_bearing_rad: must be finite")
         if not 0 <= self.first_used_beam <= self.last_used_beam - 2 < self.beams - 2:
-            raise ValueError("ScanLayout.first_used_beam/last_used_beam: need "
-                             "0 <= first, first + 2 <= last < beams")
+            raise ValueError(
+                "ScanLayout.first_used_beam/last_used_beam: need 0 <= first, first + 2 <= last < beams"
+            )
         lo, hi = SCAN_PERIOD_RANGE_S
         p = self.scan_period_s
         if isinstance(p, bool) or not isinstance(p, numbers.Real) or not lo <= p <= hi:
@@ -94,7 +97,11 @@ class ScanLayout:
 
     def _native(self) -> _core._ScanLayout:
         s = _core._ScanLayout()
-        s.beams, s.first_bearing_rad, s.angular_step_rad = self.beams, self.first_bearing_rad, self.angular_step_rad
+        s.beams, s.first_bearing_rad, s.angular_step_rad = (
+            self.beams,
+            self.first_bearing_rad,
+            self.angular_step_rad,
+        )
         s.first_used_beam, s.last_used_beam = self.first_used_beam, self.last_used_beam
         s.scan_period_s = float(self.scan_period_s)
         return s
@@ -128,8 +135,10 @@ class NavigationParams:
     mixed_pixel: MixedPixelParams = field(default_factory=MixedPixelParams)
     map: TerrainMapParams = field(default_factory=TerrainMapParams)
     histogram: PolarHistogramParams = field(
-        default_factory=lambda: PolarHistogramParams(equalize_sectors=True, pool_sectors=1,
-                                                     known_weight_floor=0.25))
+        default_factory=lambda: PolarHistogramParams(
+            equalize_sectors=True, pool_sectors=1, known_weight_floor=0.25
+        )
+    )
     clearance: ClearanceParams = field(default_factory=ClearanceParams)
     steering: SteeringParams = field(default_factory=SteeringParams)
     search: SearchParams = field(default_factory=SearchParams)
@@ -139,8 +148,10 @@ class NavigationParams:
     def __post_init__(self) -> None:
         k = self.scans_per_cycle
         if isinstance(k, bool) or not isinstance(k, numbers.Integral) or not 1 <= k <= MAX_SCANS_PER_CYCLE:
-            raise ValueError(f"NavigationParams.scans_per_cycle: must be an integer in 1 … "
-                             f"{MAX_SCANS_PER_CYCLE}, got {k!r}")
+            raise ValueError(
+                f"NavigationParams.scans_per_cycle: must be an integer in 1 … "
+                f"{MAX_SCANS_PER_CYCLE}, got {k!r}"
+            )
         if self.ti_mode not in TI_MODES:
             raise ValueError(f"NavigationParams.ti_mode: must be one of {TI_MODES}, got {self.ti_mode!r}")
 
@@ -209,9 +220,18 @@ class CycleDiagnostics:
     route: dict = field(default_factory=dict)
 
 
-_COUNTS = ("scans", "returns_used", "returns_invalid", "returns_isolated", "mixed_pixels_removed",
-           "returns_registered", "inconsistent_hits", "map_cells_removed", "map_cells_changed",
-           "pose_clamped")
+_COUNTS = (
+    "scans",
+    "returns_used",
+    "returns_invalid",
+    "returns_isolated",
+    "mixed_pixels_removed",
+    "returns_registered",
+    "inconsistent_hits",
+    "map_cells_removed",
+    "map_cells_changed",
+    "pose_clamped",
+)
 _TIMINGS = ("preprocess", "register", "window", "histogram", "steering", "total")
 _EMPTY1 = np.zeros(0)
 
@@ -256,8 +276,18 @@ class NavigationCycle:
         """Move the goal (x, y) [m] without touching the map."""
         self._native.set_goal(*_goal(goal_xy))
 
-    def run(self, scan_times, ranges, reflectivity, valid, *, gyro_t=None, gyro_rates=None,
-            encoder_t=None, encoder_lr=None) -> tuple[SteeringCommand, CycleDiagnostics]:
+    def run(
+        self,
+        scan_times,
+        ranges,
+        reflectivity,
+        valid,
+        *,
+        gyro_t=None,
+        gyro_rates=None,
+        encoder_t=None,
+        encoder_lr=None,
+    ) -> tuple[SteeringCommand, CycleDiagnostics]:
         """Run one cycle.
 
         Parameters
@@ -310,9 +340,11 @@ class NavigationCycle:
     def window(self) -> dict:
         """The last cycle's local grids: ``elevation`` [m] and ``seen`` (ws + 2L square,
         centred on the RGC, rows +y, columns +x) and ``ti`` (ws × ws polar TIs, NaN unknown)."""
-        return {"elevation": self._native.elevation_grid(),
-                "seen": self._native.seen_grid().astype(bool),
-                "ti": self._native.window_ti()}
+        return {
+            "elevation": self._native.elevation_grid(),
+            "seen": self._native.seen_grid().astype(bool),
+            "ti": self._native.window_ti(),
+        }
 
     def route_grid(self) -> dict:
         """The route's last plan grid (docs/route.md): ``kind`` (rows +y, columns +x; 0
@@ -324,16 +356,23 @@ class NavigationCycle:
     def map_cells(self) -> dict:
         """Every seen map cell: ``i``, ``j`` (int), ``elevation`` [m], ``certainty`` (1 … 255)."""
         i, j, h, c = self._native.map_seen_cells()
-        return {"i": np.asarray(i, dtype=np.int32), "j": np.asarray(j, dtype=np.int32),
-                "elevation": np.asarray(h, dtype=np.float64), "certainty": np.asarray(c, dtype=np.uint8)}
+        return {
+            "i": np.asarray(i, dtype=np.int32),
+            "j": np.asarray(j, dtype=np.int32),
+            "elevation": np.asarray(h, dtype=np.float64),
+            "certainty": np.asarray(c, dtype=np.uint8),
+        }
 
     def save_map(self, path, frame_origin=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)) -> None:
         """Write ``map.npz`` (docs/run-format.md): :meth:`map_cells`, ``cell_size`` [m] and
         ``frame_origin`` (x, y, z, roll, pitch, yaw of frame n in the world; zero: the map
         stays in frame n)."""
-        np.savez_compressed(path, cell_size=self.params.map.cell_size_m,
-                            frame_origin=np.asarray(frame_origin, dtype=np.float64).reshape(6),
-                            **self.map_cells())
+        np.savez_compressed(
+            path,
+            cell_size=self.params.map.cell_size_m,
+            frame_origin=np.asarray(frame_origin, dtype=np.float64).reshape(6),
+            **self.map_cells(),
+        )
 
     @property
     def map_memory_bytes(self) -> int:
@@ -352,8 +391,14 @@ def _samples(name: str, t, values, width: int) -> tuple[np.ndarray, np.ndarray]:
     if t is None or values is None:
         raise ValueError(f"{name}_t and the {name} values must be given together")
     tt = float_array(f"{name}_t", t, ndim=1, finite=True)
-    vv = float_array(f"{name} values", values, ndim=2, shape=(tt.shape[0], width), finite=True,
-                     limit=MAX_RATE_RADPS if name == "gyro" else MAX_COORDINATE_M)
+    vv = float_array(
+        f"{name} values",
+        values,
+        ndim=2,
+        shape=(tt.shape[0], width),
+        finite=True,
+        limit=MAX_RATE_RADPS if name == "gyro" else MAX_COORDINATE_M,
+    )
     return tt, vv
 
 
@@ -363,15 +408,27 @@ def _pose(p) -> Pose:
 
 def _diagnostics(d: dict) -> CycleDiagnostics:
     return CycleDiagnostics(
-        t=d["t_s"], pose=Pose(*d["pose"]), histogram=np.asarray(d["histogram"]),
-        counts={k: int(d[k]) for k in _COUNTS}, rgc_cell=tuple(d["rgc_cell"]),
+        t=d["t_s"],
+        pose=Pose(*d["pose"]),
+        histogram=np.asarray(d["histogram"]),
+        counts={k: int(d[k]) for k in _COUNTS},
+        rgc_cell=tuple(d["rgc_cell"]),
         timings={k: float(d[f"{k}_s"]) for k in _TIMINGS},
-        clearance={"free_m": np.asarray(d["clearance_free_m"], dtype=np.float64),
-                   "blocked": np.asarray(d["clearance_blocked"], dtype=bool),
-                   "reason": np.asarray(d["clearance_reason"], dtype=np.int8),
-                   "pivot_free": bool(d["clearance_pivot_free"])},
+        clearance={
+            "free_m": np.asarray(d["clearance_free_m"], dtype=np.float64),
+            "blocked": np.asarray(d["clearance_blocked"], dtype=bool),
+            "reason": np.asarray(d["clearance_reason"], dtype=np.int8),
+            "pivot_free": bool(d["clearance_pivot_free"]),
+        },
         search={"mode": int(d["search_mode"]), "side": int(d["search_side"]), "legs": int(d["search_legs"])},
-        route={"has_route": bool(d["route_has_route"]), "exhausted": bool(d["route_exhausted"]),
-               "target": tuple(d["route_target"]), "cost_m": float(d["route_cost_m"]),
-               "plan_cells": int(d["route_plan_cells"]), "obstacle_cells": int(d["route_obstacle_cells"]),
-               "probed_cells": int(d["route_probed_cells"]), "plan_s": float(d["route_plan_s"])})
+        route={
+            "has_route": bool(d["route_has_route"]),
+            "exhausted": bool(d["route_exhausted"]),
+            "target": tuple(d["route_target"]),
+            "cost_m": float(d["route_cost_m"]),
+            "plan_cells": int(d["route_plan_cells"]),
+            "obstacle_cells": int(d["route_obstacle_cells"]),
+            "probed_cells": int(d["route_probed_cells"]),
+            "plan_s": float(d["route_plan_s"]),
+        },
+    )

@@ -17,7 +17,6 @@ from ptinav import _core
 from ptinav.core._checks import float_array, positive
 from ptinav.core.traversability import TraversabilityParams, _elevation_and_seen
 
-
 #: Largest window side ws [cells]: 40 m of 80 mm cells (the paper's is 55); the window's
 #: grids take about 20 bytes per cell, 5 MB at this size.
 MAX_WINDOW_SIZE = 501
@@ -69,24 +68,42 @@ class PolarHistogramParams:
 
     def __post_init__(self) -> None:
         ws = self.window_size
-        if not isinstance(ws, (int, np.integer)) or isinstance(ws, bool) or not 3 <= ws <= MAX_WINDOW_SIZE \
-                or ws % 2 == 0:
-            raise ValueError(f"PolarHistogramParams.window_size: must be an odd integer in 3 … "
-                             f"{MAX_WINDOW_SIZE}, got {ws!r}")
-        if not isinstance(self.sectors, (int, np.integer)) or isinstance(self.sectors, bool) \
-                or not 1 <= self.sectors <= MAX_SECTORS:
-            raise ValueError(f"PolarHistogramParams.sectors: must be an integer in 1 … {MAX_SECTORS}, "
-                             f"got {self.sectors!r}")
+        if (
+            not isinstance(ws, (int, np.integer))
+            or isinstance(ws, bool)
+            or not 3 <= ws <= MAX_WINDOW_SIZE
+            or ws % 2 == 0
+        ):
+            raise ValueError(
+                f"PolarHistogramParams.window_size: must be an odd integer in 3 … "
+                f"{MAX_WINDOW_SIZE}, got {ws!r}"
+            )
+        if (
+            not isinstance(self.sectors, (int, np.integer))
+            or isinstance(self.sectors, bool)
+            or not 1 <= self.sectors <= MAX_SECTORS
+        ):
+            raise ValueError(
+                f"PolarHistogramParams.sectors: must be an integer in 1 … {MAX_SECTORS}, got {self.sectors!r}"
+            )
         if not math.isfinite(self.unknown_ti) or self.unknown_ti < 0.0:
             raise ValueError("PolarHistogramParams.unknown_ti: must be finite and >= 0")
         if not isinstance(self.equalize_sectors, (bool, np.bool_)):
             raise ValueError("PolarHistogramParams.equalize_sectors: must be a bool")
-        if (not isinstance(self.pool_sectors, (int, np.integer)) or isinstance(self.pool_sectors, bool)
-                or self.pool_sectors < 0 or 2 * self.pool_sectors >= self.sectors):
-            raise ValueError("PolarHistogramParams.pool_sectors: must be an integer >= 0 and below half the sectors")
-        if not (isinstance(self.known_weight_floor, (int, float, np.floating, np.integer))
-                and not isinstance(self.known_weight_floor, bool)
-                and 0.0 < self.known_weight_floor <= 1.0):
+        if (
+            not isinstance(self.pool_sectors, (int, np.integer))
+            or isinstance(self.pool_sectors, bool)
+            or self.pool_sectors < 0
+            or 2 * self.pool_sectors >= self.sectors
+        ):
+            raise ValueError(
+                "PolarHistogramParams.pool_sectors: must be an integer >= 0 and below half the sectors"
+            )
+        if not (
+            isinstance(self.known_weight_floor, (int, float, np.floating, np.integer))
+            and not isinstance(self.known_weight_floor, bool)
+            and 0.0 < self.known_weight_floor <= 1.0
+        ):
             raise ValueError("PolarHistogramParams.known_weight_floor: must lie in (0, 1]")
         if not isinstance(self.traversability, TraversabilityParams):
             raise ValueError("PolarHistogramParams.traversability: expected a TraversabilityParams")
@@ -98,7 +115,11 @@ class PolarHistogramParams:
 
     def _native(self) -> _core._PolarHistogramParams:
         p = _core._PolarHistogramParams()
-        p.window_size, p.sectors, p.unknown_ti = int(self.window_size), int(self.sectors), float(self.unknown_ti)
+        p.window_size, p.sectors, p.unknown_ti = (
+            int(self.window_size),
+            int(self.sectors),
+            float(self.unknown_ti),
+        )
         p.equalize_sectors = bool(self.equalize_sectors)
         p.known_weight_floor = float(self.known_weight_floor)
         p.pool_sectors = int(self.pool_sectors)
@@ -109,11 +130,14 @@ def _check_grid(elevation, seen, cell_size, params: PolarHistogramParams):
     elev, s = _elevation_and_seen(elevation, seen)
     g = elev.shape[0]
     if elev.shape[1] != g or g % 2 == 0:
-        raise ValueError(f"elevation: expected a square grid of odd side (its centre cell is the RGC), "
-                         f"got shape {elev.shape}")
+        raise ValueError(
+            f"elevation: expected a square grid of odd side (its centre cell is the RGC), "
+            f"got shape {elev.shape}"
+        )
     if g < params.window_size:
-        raise ValueError(f"elevation: the grid ({g} cells) is smaller than the window "
-                         f"(window_size = {params.window_size})")
+        raise ValueError(
+            f"elevation: the grid ({g} cells) is smaller than the window (window_size = {params.window_size})"
+        )
     return elev, s, positive("cell_size", cell_size)
 
 
@@ -136,8 +160,9 @@ class PolarHistogram:
         if not isinstance(self.params, PolarHistogramParams):
             raise ValueError("params: expected a PolarHistogramParams")
         self.conventional = bool(conventional)
-        self._impl = _core._PolarHistogram(self.params._native(),
-                                           self.params.traversability._native(self.conventional))
+        self._impl = _core._PolarHistogram(
+            self.params._native(), self.params.traversability._native(self.conventional)
+        )
 
     def compute(self, elevation, seen, cell_size: float) -> np.ndarray:
         """PTI h_k of the window centred on the grid's centre cell [TI²·m], shape (sectors,)."""
@@ -175,8 +200,14 @@ class PolarHistogram:
         return float(self._impl.sector_heading_rad(int(k)))
 
 
-def polar_histogram(elevation, seen, cell_size: float, *, conventional: bool = False,
-                    params: PolarHistogramParams | None = None) -> np.ndarray:
+def polar_histogram(
+    elevation,
+    seen,
+    cell_size: float,
+    *,
+    conventional: bool = False,
+    params: PolarHistogramParams | None = None,
+) -> np.ndarray:
     """PTI h_k (Eqs. 17–20) of the window whose RGC is the centre cell of the grid
     (docs/polar-histogram.md).
 

@@ -15,8 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ptinav import _core
-from ptinav.core._checks import MAX_COORDINATE_M, MAX_RATE_RADPS, float_array, number
-from ptinav.core._checks import pose as check_pose
+from ptinav.core._checks import MAX_COORDINATE_M, MAX_RATE_RADPS, float_array, number, pose as check_pose
 from ptinav.core.sensor_model import Pose
 
 #: Most samples kept per stream whatever ``history_s`` says (a stalled stream's bound).
@@ -61,8 +60,10 @@ class PoseEstimatorParams:
             v = getattr(self, name)
             ok = not isinstance(v, bool) and isinstance(v, numbers.Real) and math.isfinite(v)
             if not ok or v < 0.0 or (strict and v == 0.0) or v > MAX_HISTORY_S:
-                raise ValueError(f"PoseEstimatorParams.{name}: must be a finite number "
-                                 f"{'>' if strict else '>='} 0 and at most {MAX_HISTORY_S:g} s, got {v!r}")
+                raise ValueError(
+                    f"PoseEstimatorParams.{name}: must be a finite number "
+                    f"{'>' if strict else '>='} 0 and at most {MAX_HISTORY_S:g} s, got {v!r}"
+                )
 
     def _native(self) -> _core._PoseEstimatorParams:
         p = _core._PoseEstimatorParams()
@@ -86,8 +87,9 @@ class PoseEstimator:
         Start time [s].
     """
 
-    def __init__(self, params: PoseEstimatorParams | None = None, pose: Pose | None = None,
-                 t: float | None = None) -> None:
+    def __init__(
+        self, params: PoseEstimatorParams | None = None, pose: Pose | None = None, t: float | None = None
+    ) -> None:
         if params is None:
             params = PoseEstimatorParams()
         if not isinstance(params, PoseEstimatorParams):
@@ -164,7 +166,9 @@ class PoseEstimator:
         left = number("left_m", left_m, unit="metres")
         right = number("right_m", right_m, unit="metres")
         if max(abs(left), abs(right)) > MAX_COORDINATE_M:
-            raise ValueError(f"left_m, right_m: must lie within ±{MAX_COORDINATE_M:g} m, got {left_m!r}, {right_m!r}")
+            raise ValueError(
+                f"left_m, right_m: must lie within ±{MAX_COORDINATE_M:g} m, got {left_m!r}, {right_m!r}"
+            )
         self._est.add_encoders(_time("t", t), left, right)
 
     def add_encoder_samples(self, t, left_m, right_m) -> None:
@@ -179,8 +183,12 @@ class PoseEstimator:
         """
         self._require_started()
         ts = float_array("t", t, ndim=1, finite=True)
-        left = float_array("left_m", left_m, ndim=1, shape=(ts.shape[0],), finite=True, limit=MAX_COORDINATE_M)
-        right = float_array("right_m", right_m, ndim=1, shape=(ts.shape[0],), finite=True, limit=MAX_COORDINATE_M)
+        left = float_array(
+            "left_m", left_m, ndim=1, shape=(ts.shape[0],), finite=True, limit=MAX_COORDINATE_M
+        )
+        right = float_array(
+            "right_m", right_m, ndim=1, shape=(ts.shape[0],), finite=True, limit=MAX_COORDINATE_M
+        )
         self._est.add_encoder_samples(ts, np.ascontiguousarray(np.stack([left, right], axis=1)))
 
     @property

@@ -47,8 +47,15 @@ def slope_deg(normal, yaw: float, conventional: bool = False) -> float:
     return math.degrees(max(abs(roll), abs(pitch)))
 
 
-def traversability_index(normal, residual_m2: float, count: int, yaw: float, f1: float = 3.7,
-                         f2: float = 0.15, conventional: bool = False) -> float:
+def traversability_index(
+    normal,
+    residual_m2: float,
+    count: int,
+    yaw: float,
+    f1: float = 3.7,
+    f2: float = 0.15,
+    conventional: bool = False,
+) -> float:
     """Eq. 16: τ = F1·max(|φ|, |θ|)[deg] + F2·σ[mm²]/N."""
     return f1 * slope_deg(normal, yaw, conventional) + f2 * (residual_m2 * 1e6) / count
 
@@ -59,9 +66,19 @@ def min_seen_cells(patch_half_size: int = 4, min_seen_fraction: float = 0.6) -> 
     return max(3, math.ceil(min_seen_fraction * side * side - 1e-9))
 
 
-def patch_ti(elevation, seen, cell_size: float, r: int, c: int, yaw: float, patch_half_size: int = 4,
-             f1: float = 3.7, f2: float = 0.15, min_seen_fraction: float = 0.6,
-             conventional: bool = False) -> float:
+def patch_ti(
+    elevation,
+    seen,
+    cell_size: float,
+    r: int,
+    c: int,
+    yaw: float,
+    patch_half_size: int = 4,
+    f1: float = 3.7,
+    f2: float = 0.15,
+    min_seen_fraction: float = 0.6,
+    conventional: bool = False,
+) -> float:
     """TI of the patch centred on cell (r, c); NaN if it leaves the grid or is too sparse."""
     rows, cols = elevation.shape
     L = patch_half_size
@@ -78,17 +95,37 @@ def patch_ti(elevation, seen, cell_size: float, r: int, c: int, yaw: float, patc
     return traversability_index(normal, residual, len(points), yaw, f1, f2, conventional)
 
 
-def traversability(elevation, seen, cell_size: float, yaw: float, *, conventional: bool = False,
-                   patch_half_size: int = 4, f1: float = 3.7, f2: float = 0.15,
-                   min_seen_fraction: float = 0.6) -> np.ndarray:
+def traversability(
+    elevation,
+    seen,
+    cell_size: float,
+    yaw: float,
+    *,
+    conventional: bool = False,
+    patch_half_size: int = 4,
+    f1: float = 3.7,
+    f2: float = 0.15,
+    min_seen_fraction: float = 0.6,
+) -> np.ndarray:
     """TI of every cell for one heading ``yaw`` [rad] (as ``ptinav.core.traversability``)."""
     elevation = np.asarray(elevation, dtype=np.float64)
     seen = np.asarray(seen).astype(bool)
     out = np.full(elevation.shape, math.nan)
     for r in range(elevation.shape[0]):
         for c in range(elevation.shape[1]):
-            out[r, c] = patch_ti(elevation, seen, cell_size, r, c, yaw, patch_half_size, f1, f2,
-                                 min_seen_fraction, conventional)
+            out[r, c] = patch_ti(
+                elevation,
+                seen,
+                cell_size,
+                r,
+                c,
+                yaw,
+                patch_half_size,
+                f1,
+                f2,
+                min_seen_fraction,
+                conventional,
+            )
     return out
 
 
@@ -101,10 +138,21 @@ def sector_of_offset(dx: float, dy: float, sectors: int = 72) -> int:
     return k % sectors
 
 
-def polar_histogram(elevation, seen, cell_size: float, *, conventional: bool = False,
-                    window_size: int = 55, sectors: int = 72, unknown_ti: float = 0.0,
-                    equalize_sectors: bool = False, patch_half_size: int = 4, f1: float = 3.7,
-                    f2: float = 0.15, min_seen_fraction: float = 0.6) -> np.ndarray:
+def polar_histogram(
+    elevation,
+    seen,
+    cell_size: float,
+    *,
+    conventional: bool = False,
+    window_size: int = 55,
+    sectors: int = 72,
+    unknown_ti: float = 0.0,
+    equalize_sectors: bool = False,
+    patch_half_size: int = 4,
+    f1: float = 3.7,
+    f2: float = 0.15,
+    min_seen_fraction: float = 0.6,
+) -> np.ndarray:
     """PTI h_k (Eqs. 17–20) of the window S* centred on the centre cell of the grid.
 
     S* is the central ``window_size``² cells; each cell other than the RGC adds
@@ -127,8 +175,19 @@ def polar_histogram(elevation, seen, cell_size: float, *, conventional: bool = F
             if dx == 0 and dy == 0:
                 continue
             k = sector_of_offset(dx, dy, sectors)
-            tau = patch_ti(elevation, seen, cell_size, r, c, k * xi, patch_half_size, f1, f2,
-                           min_seen_fraction, conventional)
+            tau = patch_ti(
+                elevation,
+                seen,
+                cell_size,
+                r,
+                c,
+                k * xi,
+                patch_half_size,
+                f1,
+                f2,
+                min_seen_fraction,
+                conventional,
+            )
             if math.isnan(tau):
                 tau = unknown_ti
             d = math.hypot(dx, dy) * cell_size

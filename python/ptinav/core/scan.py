@@ -61,15 +61,19 @@ class SegmenterParams:
         for name in ("range_sigma_m", "process_sigma_m"):
             v = getattr(self, name)
             if v > 10.0 or (name == "range_sigma_m" and v < 1e-4):
-                raise ValueError(f"SegmenterParams.{name}: must lie in "
-                                 f"[{1e-4 if name == 'range_sigma_m' else 0:g}, 10] m, got {v!r}")
+                raise ValueError(
+                    f"SegmenterParams.{name}: must lie in "
+                    f"[{1e-4 if name == 'range_sigma_m' else 0:g}, 10] m, got {v!r}"
+                )
         number("SegmenterParams.gate", self.gate, minimum=0.0, strict=True)
         if self.gate > 1000.0:  # a χ² gate at one degree of freedom (3.84: 95 %)
             raise ValueError(f"SegmenterParams.gate: must lie in (0, 1000], got {self.gate!r}")
         m = self.min_segment_points
         if isinstance(m, bool) or not isinstance(m, numbers.Integral) or not 3 <= m <= 1023:
-            raise ValueError(f"SegmenterParams.min_segment_points: must be an integer in 3 … 1023 "
-                             f"(values of a scan), got {m!r}")
+            raise ValueError(
+                f"SegmenterParams.min_segment_points: must be an integer in 3 … 1023 "
+                f"(values of a scan), got {m!r}"
+            )
 
     def _native(self, angular_step_rad: float) -> _core._SegmenterParams:
         p = _core._SegmenterParams()
@@ -108,11 +112,13 @@ class MixedPixelParams:
         number("MixedPixelParams.reflectivity_threshold", self.reflectivity_threshold, minimum=0.0)
         if not isinstance(self.use_segment_mean, (bool, np.bool_)):
             raise ValueError(
-                f"MixedPixelParams.use_segment_mean: must be a bool, got {self.use_segment_mean!r}")
+                f"MixedPixelParams.use_segment_mean: must be a bool, got {self.use_segment_mean!r}"
+            )
         m = self.mixed_run_max_points
         if isinstance(m, (bool, np.bool_)) or not isinstance(m, (int, np.integer)) or not 0 <= m <= 180:
             raise ValueError(
-                f"MixedPixelParams.mixed_run_max_points: must be an integer in [0, 180], got {m!r}")
+                f"MixedPixelParams.mixed_run_max_points: must be an integer in [0, 180], got {m!r}"
+            )
 
     def _native(self) -> _core._MixedPixelParams:
         p = _core._MixedPixelParams()
@@ -190,9 +196,15 @@ def segment_scan(ranges, valid, angular_step: float, params: SegmenterParams | N
     return labels
 
 
-def filter_mixed_pixels(ranges, reflectivity, valid, angular_step: float,
-                        params: MixedPixelParams | None = None, *,
-                        segmenter: SegmenterParams | None = None) -> np.ndarray:
+def filter_mixed_pixels(
+    ranges,
+    reflectivity,
+    valid,
+    angular_step: float,
+    params: MixedPixelParams | None = None,
+    *,
+    segmenter: SegmenterParams | None = None,
+) -> np.ndarray:
     """Segment one scan, then mark the returns to keep (Eqs. 1–10 and paper §4.1).
 
     Parameters
@@ -217,13 +229,20 @@ def filter_mixed_pixels(ranges, reflectivity, valid, angular_step: float,
         reflectivity by more than the threshold from every neighbouring segment.
     """
     params = params_or_default("params", params, MixedPixelParams)
-    return preprocess_scan(ranges, reflectivity, valid, angular_step,
-                           segmenter=segmenter, mixed_pixel=params).keep
+    return preprocess_scan(
+        ranges, reflectivity, valid, angular_step, segmenter=segmenter, mixed_pixel=params
+    ).keep
 
 
-def preprocess_scan(ranges, reflectivity, valid, angular_step: float, *,
-                    segmenter: SegmenterParams | None = None,
-                    mixed_pixel: MixedPixelParams | None = None) -> ScanPreprocessing:
+def preprocess_scan(
+    ranges,
+    reflectivity,
+    valid,
+    angular_step: float,
+    *,
+    segmenter: SegmenterParams | None = None,
+    mixed_pixel: MixedPixelParams | None = None,
+) -> ScanPreprocessing:
     """Segment and filter one scan, returning labels, keep mask and counts.
 
     Parameters are those of :func:`filter_mixed_pixels`, with ``mixed_pixel`` in place of
@@ -241,10 +260,13 @@ def preprocess_scan(ranges, reflectivity, valid, angular_step: float, *,
     v = bool_array("valid", valid, n)
     seg = params_or_default("segmenter", segmenter, SegmenterParams)._native(_angular_step(angular_step))
     mp = params_or_default("mixed_pixel", mixed_pixel, MixedPixelParams)
-    labels, keep, segments, isolated, removed, invalid = _core.preprocess_scan(
-        r, v, rho, seg, mp._native())
-    return ScanPreprocessing(labels=labels, keep=keep, segments=int(segments),
-                             stats=MixedPixelStats(int(isolated), int(removed), int(invalid)))
+    labels, keep, segments, isolated, removed, invalid = _core.preprocess_scan(r, v, rho, seg, mp._native())
+    return ScanPreprocessing(
+        labels=labels,
+        keep=keep,
+        segments=int(segments),
+        stats=MixedPixelStats(int(isolated), int(removed), int(invalid)),
+    )
 
 
 def _scan(name: str, value) -> np.ndarray:

@@ -8,8 +8,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ptinav import _core
-from ptinav.core._checks import MAX_ANGLE_RAD, MAX_COORDINATE_M, angle, float_array, number
-from ptinav.core._checks import pose as check_pose
+from ptinav.core._checks import (
+    MAX_ANGLE_RAD,
+    MAX_COORDINATE_M,
+    angle,
+    float_array,
+    number,
+    pose as check_pose,
+)
 
 
 @dataclass(frozen=True)
@@ -97,8 +103,9 @@ def scan_to_points(ranges, bearings, pose: Pose = Pose(), mount: MountParams = M
     return _core.scan_to_points(pose._native(), mount._native(), r, b)
 
 
-def height_partials(range_m: float, bearing_rad: float, pose: Pose = Pose(),
-                    mount: MountParams = MountParams()) -> tuple[float, float, float, float]:
+def height_partials(
+    range_m: float, bearing_rad: float, pose: Pose = Pose(), mount: MountParams = MountParams()
+) -> tuple[float, float, float, float]:
     """Analytic partial derivatives of a return's height z_n (for Eq. 12).
 
     Returns

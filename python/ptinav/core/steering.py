@@ -96,8 +96,11 @@ class SteeringParams:
             if f.type == "int":
                 if not isinstance(v, (int, np.integer)) or isinstance(v, bool):
                     raise ValueError(f"SteeringParams.{f.name}: must be an integer")
-            elif not isinstance(v, (int, float, np.floating, np.integer)) or isinstance(v, bool) \
-                    or not math.isfinite(v):
+            elif (
+                not isinstance(v, (int, float, np.floating, np.integer))
+                or isinstance(v, bool)
+                or not math.isfinite(v)
+            ):
                 raise ValueError(f"SteeringParams.{f.name}: must be a finite number")
         if isinstance(self.sectors, (int, np.integer)) and not 1 <= self.sectors <= 3600:
             raise ValueError(f"SteeringParams.sectors: must be an integer in 1 … 3600, got {self.sectors!r}")
@@ -185,17 +188,28 @@ class SteeringCommand:
     @classmethod
     def _from_native(cls, c) -> "SteeringCommand":
         return cls(
-            v_mps=c.v_mps, omega_radps=c.omega_radps, heading_rad=c.heading_rad,
-            target_direction_rad=c.target_direction_rad, distance_to_goal_m=c.distance_to_goal_m,
-            heading_pti=c.heading_pti, reached=c.reached, blocked=c.blocked,
-            winning_valley=c.winning_valley, winning_valley_start=c.winning_valley_start,
-            winning_valley_end=c.winning_valley_end, valleys=tuple(tuple(v) for v in c.valleys),
+            v_mps=c.v_mps,
+            omega_radps=c.omega_radps,
+            heading_rad=c.heading_rad,
+            target_direction_rad=c.target_direction_rad,
+            distance_to_goal_m=c.distance_to_goal_m,
+            heading_pti=c.heading_pti,
+            reached=c.reached,
+            blocked=c.blocked,
+            winning_valley=c.winning_valley,
+            winning_valley_start=c.winning_valley_start,
+            winning_valley_end=c.winning_valley_end,
+            valleys=tuple(tuple(v) for v in c.valleys),
             blocked_sectors=np.asarray(c.blocked_sectors, dtype=bool),
             candidate_headings_rad=np.asarray(c.candidate_headings_rad, dtype=np.float64),
-            threshold_low=c.threshold_low, threshold_high=c.threshold_high,
+            threshold_low=c.threshold_low,
+            threshold_high=c.threshold_high,
             climb_guard_sectors=int(c.climb_guard_sectors),
-            clearance_sectors=int(c.clearance_sectors), free_distance_m=float(c.free_distance_m),
-            gave_up=bool(c.gave_up), pivot_blocked=bool(c.pivot_blocked))
+            clearance_sectors=int(c.clearance_sectors),
+            free_distance_m=float(c.free_distance_m),
+            gave_up=bool(c.gave_up),
+            pivot_blocked=bool(c.pivot_blocked),
+        )
 
 
 class Steering:
@@ -229,15 +243,32 @@ class Steering:
         hist = float_array("h", h, ndim=1, shape=(self.params.sectors,), finite=True)
         if np.any(hist < 0.0):
             raise ValueError("h: PTIs must be >= 0")
-        vals = {"pose.x": pose.x, "pose.y": pose.y, "pose.yaw": pose.yaw, "pose.roll": pose.roll,
-                "pose.pitch": pose.pitch, "goal_x": goal_x, "goal_y": goal_y, "dt": dt}
+        vals = {
+            "pose.x": pose.x,
+            "pose.y": pose.y,
+            "pose.yaw": pose.yaw,
+            "pose.roll": pose.roll,
+            "pose.pitch": pose.pitch,
+            "goal_x": goal_x,
+            "goal_y": goal_y,
+            "dt": dt,
+        }
         for name, v in vals.items():
             if not math.isfinite(float(v)):
                 raise ValueError(f"{name}: must be finite")
         if float(dt) <= 0.0:
             raise ValueError("dt: must be > 0")
-        c = self._impl.step(hist, float(pose.x), float(pose.y), float(pose.yaw), float(goal_x), float(goal_y),
-                            float(dt), float(pose.roll), float(pose.pitch))
+        c = self._impl.step(
+            hist,
+            float(pose.x),
+            float(pose.y),
+            float(pose.yaw),
+            float(goal_x),
+            float(goal_y),
+            float(dt),
+            float(pose.roll),
+            float(pose.pitch),
+        )
         return SteeringCommand._from_native(c)
 
     def reset(self) -> None:

@@ -14,9 +14,16 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from ptinav import _core
-from ptinav.core._checks import (MAX_ANGLE_RAD, MAX_COORDINATE_M, bool_array, float_array, integer,
-                                 number, real)
-from ptinav.core._checks import pose as check_pose
+from ptinav.core._checks import (
+    MAX_ANGLE_RAD,
+    MAX_COORDINATE_M,
+    bool_array,
+    float_array,
+    integer,
+    number,
+    pose as check_pose,
+    real,
+)
 from ptinav.core.sensor_model import MountParams, Pose
 
 #: Largest |i| or |j| of a cell [cells] (2^30: 86 000 km at 8 cm).
@@ -76,8 +83,10 @@ class TerrainMapParams:
     def __post_init__(self) -> None:
         c = number("TerrainMapParams.cell_size_m", self.cell_size_m, 0.0, strict=True)
         if not MIN_CELL_SIZE_M <= c <= MAX_CELL_SIZE_M:
-            raise ValueError(f"TerrainMapParams.cell_size_m: must lie in {MIN_CELL_SIZE_M} … "
-                             f"{MAX_CELL_SIZE_M} m, got {self.cell_size_m!r}")
+            raise ValueError(
+                f"TerrainMapParams.cell_size_m: must lie in {MIN_CELL_SIZE_M} … "
+                f"{MAX_CELL_SIZE_M} m, got {self.cell_size_m!r}"
+            )
         integer("TerrainMapParams.certainty_increment", self.certainty_increment, 1, 255)
         number("TerrainMapParams.range_error_m", self.range_error_m, 0.0)
         n = integer("TerrainMapParams.tile_size_cells", self.tile_size_cells, 1, 1024)
@@ -174,8 +183,14 @@ class SeenCells:
         return int(self.i.shape[0])
 
 
-def motion_continuity_bound(range_m: float, bearing_rad: float, pose: Pose, previous_pose: Pose,
-                            mount: MountParams = MountParams(), range_error_m: float = 0.032) -> float:
+def motion_continuity_bound(
+    range_m: float,
+    bearing_rad: float,
+    pose: Pose,
+    previous_pose: Pose,
+    mount: MountParams = MountParams(),
+    range_error_m: float = 0.032,
+) -> float:
     """Motion-continuity bound Δz_max of one return (Eq. 12, docs/terrain-map.md).
 
     Parameters
@@ -196,10 +211,14 @@ def motion_continuity_bound(range_m: float, bearing_rad: float, pose: Pose, prev
     """
     _check_pose("pose", pose)
     _check_pose("previous_pose", previous_pose)
-    return _core.motion_continuity_bound(pose._native(), previous_pose._native(), mount._native(),
-                                         number("range_m", range_m, 0.0, strict=True),
-                                         number("bearing_rad", bearing_rad, -math.inf),
-                                         number("range_error_m", range_error_m, 0.0))
+    return _core.motion_continuity_bound(
+        pose._native(),
+        previous_pose._native(),
+        mount._native(),
+        number("range_m", range_m, 0.0, strict=True),
+        number("bearing_rad", bearing_rad, -math.inf),
+        number("range_error_m", range_error_m, 0.0),
+    )
 
 
 class TerrainMap:
@@ -230,8 +249,16 @@ class TerrainMap:
         """The parameters the map was built with."""
         return self._params
 
-    def register_scan(self, ranges, bearings, pose: Pose, previous_pose: Pose | None = None, *,
-                      keep=None, mount: MountParams = MountParams()) -> RegistrationStats:
+    def register_scan(
+        self,
+        ranges,
+        bearings,
+        pose: Pose,
+        previous_pose: Pose | None = None,
+        *,
+        keep=None,
+        mount: MountParams = MountParams(),
+    ) -> RegistrationStats:
         """Register one scan (Eqs. 11–14), then run the certainty-assisted filter.
 
         Returns are registered in scan order, each against its cell's current h and c;
@@ -333,8 +360,7 @@ class TerrainMap:
         """True if cell (i, j) has been seen."""
         return self.certainty_at(i, j) > 0
 
-    def extract_window(self, center_i: int, center_j: int, size: int, *,
-                       with_certainty: bool = False):
+    def extract_window(self, center_i: int, center_j: int, size: int, *, with_certainty: bool = False):
         """Copy a square window of the map for traversability analysis (docs/conventions.md layout).
 
         Parameters

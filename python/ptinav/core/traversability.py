@@ -16,7 +16,6 @@ import numpy as np
 from ptinav import _core
 from ptinav.core._checks import MAX_COORDINATE_M, angle, float_array, positive
 
-
 #: Largest patch half size L [cells]: a 51 × 51 patch, 4 m of 80 mm cells (the paper's L
 #: is 4); the work per window cell grows with (2L + 1)².
 MAX_PATCH_HALF_SIZE = 25
@@ -46,10 +45,15 @@ class TraversabilityParams:
     min_seen_fraction: float = 0.6
 
     def __post_init__(self) -> None:
-        if not isinstance(self.patch_half_size, (int, np.integer)) or isinstance(self.patch_half_size, bool) \
-                or not 1 <= self.patch_half_size <= MAX_PATCH_HALF_SIZE:
-            raise ValueError(f"TraversabilityParams.patch_half_size: must be an integer in 1 … "
-                             f"{MAX_PATCH_HALF_SIZE}, got {self.patch_half_size!r}")
+        if (
+            not isinstance(self.patch_half_size, (int, np.integer))
+            or isinstance(self.patch_half_size, bool)
+            or not 1 <= self.patch_half_size <= MAX_PATCH_HALF_SIZE
+        ):
+            raise ValueError(
+                f"TraversabilityParams.patch_half_size: must be an integer in 1 … "
+                f"{MAX_PATCH_HALF_SIZE}, got {self.patch_half_size!r}"
+            )
         for name in ("f1", "f2"):
             v = getattr(self, name)
             if not math.isfinite(v) or not 0.0 <= v <= 1e6:
@@ -107,8 +111,15 @@ def fit_plane(points) -> tuple[np.ndarray, float]:
     return np.asarray(normal, dtype=np.float64), float(residual)
 
 
-def traversability(elevation, seen, cell_size: float, yaw: float, *, conventional: bool = False,
-                   params: TraversabilityParams | None = None) -> np.ndarray:
+def traversability(
+    elevation,
+    seen,
+    cell_size: float,
+    yaw: float,
+    *,
+    conventional: bool = False,
+    params: TraversabilityParams | None = None,
+) -> np.ndarray:
     """Traversability index (Eq. 16) of every cell for one heading (docs/traversability.md).
 
     Parameters

@@ -10,8 +10,15 @@ The decoded data types a driver returns (``Scan``, ``Sip``) and the P3-DX conver
 factors (``P3DXParams``) are defined with their codecs and exported here too.
 """
 
-from ptinav.devices.errors import (ConnectionLost, DeviceError, DeviceRefused, DeviceTimeout,
-                                   PortNotFound, ProtocolError, WrongDevice)
+from ptinav.devices.errors import (
+    ConnectionLost,
+    DeviceError,
+    DeviceRefused,
+    DeviceTimeout,
+    PortNotFound,
+    ProtocolError,
+    WrongDevice,
+)
 from ptinav.devices.gyro import CrossbowVG700, GyroSample, RateGyro
 from ptinav.devices.lms200 import LMS200
 from ptinav.devices.p3dx import P3DX, EncoderReading, VelocityLimits
@@ -19,7 +26,21 @@ from ptinav.protocols.arcos import P3DXParams, Sip
 from ptinav.protocols.lms200 import Scan
 
 __all__ = [
-    "ConnectionLost", "DeviceError", "DeviceRefused", "DeviceTimeout", "PortNotFound",
-    "ProtocolError", "WrongDevice", "CrossbowVG700", "GyroSample", "RateGyro", "LMS200",
-    "Scan", "P3DX", "EncoderReading", "P3DXParams", "Sip", "VelocityLimits",
+    "ConnectionLost",
+    "DeviceError",
+    "DeviceRefused",
+    "DeviceTimeout",
+    "PortNotFound",
+    "ProtocolError",
+    "WrongDevice",
+    "CrossbowVG700",
+    "GyroSample",
+    "RateGyro",
+    "LMS200",
+    "Scan",
+    "P3DX",
+    "EncoderReading",
+    "P3DXParams",
+    "Sip",
+    "VelocityLimits",
 ]

@@ -49,9 +49,15 @@ class TimedPort:
         if problem is not None:
             raise PortNotFound(port, problem)
         try:
-            self._ser = serial.serial_for_url(port, baudrate=self.baudrate, bytesize=8,
-                                              parity="N", stopbits=1, timeout=SLICE_S,
-                                              write_timeout=2.0)
+            self._ser = serial.serial_for_url(
+                port,
+                baudrate=self.baudrate,
+                bytesize=8,
+                parity="N",
+                stopbits=1,
+                timeout=SLICE_S,
+                write_timeout=2.0,
+            )
         except (serial.SerialException, OSError, ValueError) as exc:
             raise PortNotFound(port, f"cannot open at {self.baudrate} baud ({exc})") from None
 
@@ -173,8 +179,12 @@ class SteadyRateClock:
     """
 
     def __init__(self, history: int = 64, min_span: int = 50) -> None:
-        if not (isinstance(history, int) and isinstance(min_span, int) and 2 <= history <= 10000
-                and 1 <= min_span <= 1_000_000):
+        if not (
+            isinstance(history, int)
+            and isinstance(min_span, int)
+            and 2 <= history <= 10000
+            and 1 <= min_span <= 1_000_000
+        ):
             raise ValueError("history, min_span: integers, history in 2 … 10000, min_span in 1 … 10⁶")
         self._lone: Deque[Tuple[int, float]] = deque(maxlen=history)
         self.min_span = min_span

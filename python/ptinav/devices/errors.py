@@ -14,8 +14,15 @@ from __future__ import annotations
 
 from ptinav.protocols.errors import DeviceError, ProtocolError
 
-__all__ = ["DeviceError", "ProtocolError", "PortNotFound", "DeviceTimeout", "WrongDevice",
-           "DeviceRefused", "ConnectionLost"]
+__all__ = [
+    "DeviceError",
+    "ProtocolError",
+    "PortNotFound",
+    "DeviceTimeout",
+    "WrongDevice",
+    "DeviceRefused",
+    "ConnectionLost",
+]
 
 
 class PortNotFound(DeviceError):

@@ -24,10 +24,23 @@ import numpy as np
 
 from ptinav.devices.clock import SteadyRateClock, TimedPort, open_port
 from ptinav.devices.errors import DeviceTimeout, ProtocolError, WrongDevice
-from ptinav.protocols.vg700 import (BAUDRATE, CMD_CONTINUOUS, CMD_PING, CMD_POLLED,
-                                    MODE_COMMANDS, R_FRD_TO_FLU, REPLY_PING, RatePlausibility,
-                                    VgCounters, VgPacket, VgPacketParser, accel_g, angle_deg,
-                                    rate_dps, temperature_c)
+from ptinav.protocols.vg700 import (
+    BAUDRATE,
+    CMD_CONTINUOUS,
+    CMD_PING,
+    CMD_POLLED,
+    MODE_COMMANDS,
+    R_FRD_TO_FLU,
+    REPLY_PING,
+    RatePlausibility,
+    VgCounters,
+    VgPacket,
+    VgPacketParser,
+    accel_g,
+    angle_deg,
+    rate_dps,
+    temperature_c,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,9 +134,18 @@ class CrossbowVG700(RateGyro):
         Samples kept for :meth:`read`.
     """
 
-    def __init__(self, port: str, *, rate_range_dps: float = 200.0, accel_range_g: float = 4.0,
-                 mode: str = "scaled", R_body_sensor=R_FRD_TO_FLU, checksum_modulus: int = 256,
-                 timeout_s: float = 0.3, max_queued: int = 256) -> None:
+    def __init__(
+        self,
+        port: str,
+        *,
+        rate_range_dps: float = 200.0,
+        accel_range_g: float = 4.0,
+        mode: str = "scaled",
+        R_body_sensor=R_FRD_TO_FLU,
+        checksum_modulus: int = 256,
+        timeout_s: float = 0.3,
+        max_queued: int = 256,
+    ) -> None:
         if mode not in ("scaled", "angle"):
             raise ValueError(f"mode: expected 'scaled' or 'angle', got {mode!r}")
         if not (math.isfinite(rate_range_dps) and rate_range_dps > 0):
@@ -203,9 +225,11 @@ class CrossbowVG700(RateGyro):
                 if reply in data:
                     return
         if seen:
-            raise WrongDevice(f"{self.port_name}: {what} ({cmd!r}) answered with "
-                              f"{seen[:16].hex(' ')}, not {reply!r}: not a VG700M "
-                              f"(or not at {BAUDRATE} baud)")
+            raise WrongDevice(
+                f"{self.port_name}: {what} ({cmd!r}) answered with "
+                f"{seen[:16].hex(' ')}, not {reply!r}: not a VG700M "
+                f"(or not at {BAUDRATE} baud)"
+            )
         raise DeviceTimeout(f"{self.port_name}: no reply to {what} ({cmd!r}) at {BAUDRATE} baud")
 
     def read(self, timeout_s: float = 0.1) -> GyroSample:
@@ -241,7 +265,9 @@ class CrossbowVG700(RateGyro):
             self._samples.append(self.sample_from_packet(pkt, t_sent, t_arrival=t))
             self._n_samples += 1
 
-    def sample_from_packet(self, pkt: VgPacket, t_monotonic: float, t_arrival: float = math.nan) -> GyroSample:
+    def sample_from_packet(
+        self, pkt: VgPacket, t_monotonic: float, t_arrival: float = math.nan
+    ) -> GyroSample:
         """Convert a packet's counts into a :class:`GyroSample` (REP-103 rates) dated
         ``t_monotonic``."""
         w_sensor = np.radians(rate_dps(pkt.rates, self.rate_range_dps))
@@ -249,11 +275,17 @@ class CrossbowVG700(RateGyro):
         if pkt.angles is not None:
             roll, pitch = (math.radians(a) for a in angle_deg(pkt.angles))
         acc = accel_g(pkt.accels, self.accel_range_g)
-        return GyroSample(t_monotonic=t_monotonic, rates_radps=self.R_body_sensor @ w_sensor,
-                          accel_g_sensor=acc, gravity_body=self.R_body_sensor @ acc,
-                          roll_rad=roll, pitch_rad=pitch,
-                          temperature_c=temperature_c(pkt.temperature), timer=pkt.timer,
-                          t_arrival=t_arrival)
+        return GyroSample(
+            t_monotonic=t_monotonic,
+            rates_radps=self.R_body_sensor @ w_sensor,
+            accel_g_sensor=acc,
+            gravity_body=self.R_body_sensor @ acc,
+            roll_rad=roll,
+            pitch_rad=pitch,
+            temperature_c=temperature_c(pkt.temperature),
+            timer=pkt.timer,
+            t_arrival=t_arrival,
+        )
 
     def close(self) -> None:
         if self._port is not None:

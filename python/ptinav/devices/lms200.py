@@ -17,17 +17,49 @@ from dataclasses import dataclass, field, replace
 from typing import Deque, Optional, Tuple, Union
 
 from ptinav.devices.clock import TimedPort, open_port
-from ptinav.devices.errors import (ConnectionLost, DeviceRefused, DeviceTimeout,
-                                   ProtocolError, WrongDevice)
+from ptinav.devices.errors import ConnectionLost, DeviceRefused, DeviceTimeout, ProtocolError, WrongDevice
 from ptinav.protocols.lms200 import (
-    BAUD_CODES, CRC_LEN, HEADER_LEN, HOST_ADDRESS, MAX_PAYLOAD, MIRROR_HZ, REPLY_CONFIG_READ,
-    REPLY_CONFIG_WRITE, REPLY_INCORRECT, REPLY_MODE, REPLY_RANGE_REFLECTIVITY, REPLY_STATUS,
-    REPLY_TYPE, REPLY_VALUES, REPLY_VARIANT, VARIANTS, Control, LinkCounters, LmsConfig,
-    LmsStatus, Scan, ScanPlausibility, ScanPlausibilityCounters, Telegram, TelegramParser,
-    baud_request, config_read_request, config_write_request, continuous_all_request,
-    decode_b0, decode_c4, installation_mode_request, range_reflectivity_request,
-    scan_from_raw, status_request, status_severity, stop_continuous_request, type_request,
-    value_count, variant_request)
+    BAUD_CODES,
+    CRC_LEN,
+    HEADER_LEN,
+    HOST_ADDRESS,
+    MAX_PAYLOAD,
+    MIRROR_HZ,
+    REPLY_CONFIG_READ,
+    REPLY_CONFIG_WRITE,
+    REPLY_INCORRECT,
+    REPLY_MODE,
+    REPLY_RANGE_REFLECTIVITY,
+    REPLY_STATUS,
+    REPLY_TYPE,
+    REPLY_VALUES,
+    REPLY_VARIANT,
+    VARIANTS,
+    Control,
+    LinkCounters,
+    LmsConfig,
+    LmsStatus,
+    Scan,
+    ScanPlausibility,
+    ScanPlausibilityCounters,
+    Telegram,
+    TelegramParser,
+    baud_request,
+    config_read_request,
+    config_write_request,
+    continuous_all_request,
+    decode_b0,
+    decode_c4,
+    installation_mode_request,
+    range_reflectivity_request,
+    scan_from_raw,
+    status_request,
+    status_severity,
+    stop_continuous_request,
+    type_request,
+    value_count,
+    variant_request,
+)
 
 
 @dataclass(frozen=True)
@@ -99,11 +131,20 @@ class LMS200:
         measure it on the device (docs/devices.md, "When a scan was taken").
     """
 
-    def __init__(self, port: str, *, baudrate: int = 500000, reflectivity: str = "auto",
-                 variant: Tuple[int, int] = (180, 100), ack_timeout_s: float = 0.3,
-                 retries: int = 3, baud_switch_settle_s: float = 0.25,
-                 max_queued_scans: int = 32, restore_baud_on_close: bool = True,
-                 output_delay_s: float = 0.0) -> None:
+    def __init__(
+        self,
+        port: str,
+        *,
+        baudrate: int = 500000,
+        reflectivity: str = "auto",
+        variant: Tuple[int, int] = (180, 100),
+        ack_timeout_s: float = 0.3,
+        retries: int = 3,
+        baud_switch_settle_s: float = 0.25,
+        max_queued_scans: int = 32,
+        restore_baud_on_close: bool = True,
+        output_delay_s: float = 0.0,
+    ) -> None:
         if baudrate not in BAUD_CODES:
             raise ValueError(f"baudrate: the LMS 2xx supports {sorted(BAUD_CODES)}, got {baudrate}")
         if reflectivity not in ("auto", "required", "off"):
@@ -197,8 +238,9 @@ class LMS200:
         while not self._scans:
             ev = self._next_event(deadline)
             if ev is None:
-                raise DeviceTimeout(f"{self.port_name}: no scan within {timeout_s:g} s "
-                                    f"(streaming={self.streaming})")
+                raise DeviceTimeout(
+                    f"{self.port_name}: no scan within {timeout_s:g} s (streaming={self.streaming})"
+                )
         return self._scans.popleft()
 
     @property
@@ -210,9 +252,15 @@ class LMS200:
 
     @property
     def counters(self) -> LmsCounters:
-        return LmsCounters(self._parser.counters.snapshot(), self._n_scans, self._n_rejected,
-                           self._n_overrun, self._n_status_errors, self._n_naks,
-                           replace(self.plausibility.counters))
+        return LmsCounters(
+            self._parser.counters.snapshot(),
+            self._n_scans,
+            self._n_rejected,
+            self._n_overrun,
+            self._n_status_errors,
+            self._n_naks,
+            replace(self.plausibility.counters),
+        )
 
     def close(self) -> None:
         """Stop continuous output (and restore 9600 baud) if possible; close the port."""
@@ -234,16 +282,19 @@ class LMS200:
         for baud in dict.fromkeys(order):
             tried.append(baud)
             self._open_at(baud)
-            reply = self._transact(status_request(), REPLY_STATUS, "status probe", retries=1,
-                                   raise_timeout=False)
+            reply = self._transact(
+                status_request(), REPLY_STATUS, "status probe", retries=1, raise_timeout=False
+            )
             if reply is not None:
                 self.status = LmsStatus.from_bytes(reply.data)
                 return
             self._close_port()
         c = self._parser.counters
-        raise DeviceTimeout(f"{self.port_name}: no LMS answered a status request at "
-                            f"{', '.join(map(str, tried))} baud ({c.discarded_bytes} stray "
-                            f"bytes, {c.crc_errors} CRC errors)")
+        raise DeviceTimeout(
+            f"{self.port_name}: no LMS answered a status request at "
+            f"{', '.join(map(str, tried))} baud ({c.discarded_bytes} stray "
+            f"bytes, {c.crc_errors} CRC errors)"
+        )
 
     def _stop_output(self) -> None:
         self._mode(stop_continuous_request(), "stop output")
@@ -254,8 +305,9 @@ class LMS200:
         t = self._transact(type_request(), REPLY_TYPE, "type request")
         self.type_string = t.data.decode("ascii", "replace").strip("\x00 \r\n")
         if not self.type_string.startswith("LMS2"):
-            raise WrongDevice(f"{self.port_name}: the device reports type "
-                              f"{self.type_string!r}, not an LMS 2xx")
+            raise WrongDevice(
+                f"{self.port_name}: the device reports type {self.type_string!r}, not an LMS 2xx"
+            )
         s = self._transact(status_request(), REPLY_STATUS, "status request")
         self.status = LmsStatus.from_bytes(s.data)
 
@@ -263,12 +315,15 @@ class LMS200:
         st = self.status
         if (st.scan_angle_deg, st.resolution_cdeg) == self.variant:
             return
-        r = self._transact(variant_request(*self.variant), REPLY_VARIANT, "variant", retries=1,
-                           reply_timeout_s=3.5)
+        r = self._transact(
+            variant_request(*self.variant), REPLY_VARIANT, "variant", retries=1, reply_timeout_s=3.5
+        )
         echo = struct.pack("<HH", *self.variant)
         if len(r.data) != 5 or r.data[0] != 1 or r.data[1:] != echo:
-            raise DeviceRefused(f"{self.port_name}: variant {self.variant[0]}°/"
-                                f"{self.variant[1] / 100:g}° refused (reply {r.data.hex(' ')})")
+            raise DeviceRefused(
+                f"{self.port_name}: variant {self.variant[0]}°/"
+                f"{self.variant[1] / 100:g}° refused (reply {r.data.hex(' ')})"
+            )
         self.status = replace(st, scan_angle_deg=self.variant[0], resolution_cdeg=self.variant[1])
 
     def _select_mm_units(self) -> None:
@@ -277,11 +332,17 @@ class LMS200:
         if cfg.units != 1:
             self._mode(installation_mode_request(), "installation mode")
             want = replace(cfg, units=1)
-            w = self._transact(config_write_request(want), REPLY_CONFIG_WRITE,
-                               "configuration write", retries=1, reply_timeout_s=8.0)
+            w = self._transact(
+                config_write_request(want),
+                REPLY_CONFIG_WRITE,
+                "configuration write",
+                retries=1,
+                reply_timeout_s=8.0,
+            )
             if not w.data or w.data[0] != 1 or w.data[1:] != want.to_bytes():
-                raise DeviceRefused(f"{self.port_name}: configuration write (mm units) refused "
-                                    f"(reply {w.data[:8].hex(' ')}…)")
+                raise DeviceRefused(
+                    f"{self.port_name}: configuration write (mm units) refused (reply {w.data[:8].hex(' ')}…)"
+                )
             self._mode(stop_continuous_request(), "leave installation mode")
             cfg = want
         self.config = cfg
@@ -294,21 +355,24 @@ class LMS200:
         s = self._transact(status_request(), REPLY_STATUS, f"status at {self.baudrate} baud")
         self.status = LmsStatus.from_bytes(s.data)
         if self.status.baudrate != self.baudrate:
-            raise ProtocolError(f"{self.port_name}: the LMS reports {self.status.baudrate} baud "
-                                f"after the switch to {self.baudrate}")
+            raise ProtocolError(
+                f"{self.port_name}: the LMS reports {self.status.baudrate} baud "
+                f"after the switch to {self.baudrate}"
+            )
 
     def _start_output(self) -> None:
         n = value_count(*self.variant)
         if self.reflectivity_policy != "off":
-            code = self._mode(range_reflectivity_request(1, n), "range + reflectivity output",
-                              check=False)
+            code = self._mode(range_reflectivity_request(1, n), "range + reflectivity output", check=False)
             if code == 0:
                 self.reflectivity_enabled = True
                 self.streaming = True
                 return
             if self.reflectivity_policy == "required":
-                raise DeviceRefused(f"{self.port_name}: {self.type_string!r} refused range + "
-                                    f"reflectivity output (code {code})")
+                raise DeviceRefused(
+                    f"{self.port_name}: {self.type_string!r} refused range + "
+                    f"reflectivity output (code {code})"
+                )
         self._mode(continuous_all_request(), "continuous output")
         self.reflectivity_enabled = False
         self.streaming = True
@@ -338,9 +402,16 @@ class LMS200:
             raise DeviceRefused(f"{self.port_name}: {what} refused (0xA0 result {r.data[0]})")
         return r.data[0]
 
-    def _transact(self, telegram: bytes, reply_command: int, what: str, *,
-                  retries: Optional[int] = None, reply_timeout_s: Optional[float] = None,
-                  raise_timeout: bool = True) -> Optional[Telegram]:
+    def _transact(
+        self,
+        telegram: bytes,
+        reply_command: int,
+        what: str,
+        *,
+        retries: Optional[int] = None,
+        reply_timeout_s: Optional[float] = None,
+        raise_timeout: bool = True,
+    ) -> Optional[Telegram]:
         """Send a request, wait for ACK, then for the reply with ``reply_command``."""
         if self._port is None:
             raise ProtocolError(f"{self.port_name}: not open")
@@ -354,8 +425,9 @@ class LMS200:
             self._port.write(telegram)
             self._parser.controls = True  # an ACK / NAK is due now, and only now
             try:
-                got = self._await_ack(time.monotonic() + self.ack_timeout_s + len(telegram) * 10.0 /
-                                      max(self._line_baud, 1))
+                got = self._await_ack(
+                    time.monotonic() + self.ack_timeout_s + len(telegram) * 10.0 / max(self._line_baud, 1)
+                )
             finally:
                 self._parser.controls = False
             if got is None:
@@ -370,14 +442,17 @@ class LMS200:
                 return r
             if not raise_timeout:
                 return None
-            raise DeviceTimeout(f"{self.port_name}: {what}: acknowledged, but no 0x"
-                                f"{reply_command:02X} reply within {reply_timeout:.1f} s")
+            raise DeviceTimeout(
+                f"{self.port_name}: {what}: acknowledged, but no 0x"
+                f"{reply_command:02X} reply within {reply_timeout:.1f} s"
+            )
         if not raise_timeout:
             return None
         if nak_seen:
             raise DeviceRefused(f"{self.port_name}: {what}: the LMS answered NAK")
-        raise DeviceTimeout(f"{self.port_name}: {what}: no ACK at {self._line_baud} baud "
-                            f"after {tries} attempt(s)")
+        raise DeviceTimeout(
+            f"{self.port_name}: {what}: no ACK at {self._line_baud} baud after {tries} attempt(s)"
+        )
 
     def _await_ack(self, deadline: float) -> Optional[bool]:
         while True:
@@ -396,8 +471,10 @@ class LMS200:
                 if ev.command == command:
                     return ev
                 if ev.command == REPLY_INCORRECT:
-                    raise DeviceRefused(f"{self.port_name}: the LMS rejected the request as "
-                                        f"incorrect (0x92 {ev.data.hex(' ')})")
+                    raise DeviceRefused(
+                        f"{self.port_name}: the LMS rejected the request as "
+                        f"incorrect (0x92 {ev.data.hex(' ')})"
+                    )
 
     def _drain_events(self) -> None:
         """Queue the scans among the buffered events and forget the rest (stale ACKs)."""
@@ -443,11 +520,15 @@ class LMS200:
         try:
             raw = decode_b0(t.data, t.status) if t.command == REPLY_VALUES else decode_c4(t.data, t.status)
             n_bytes = HEADER_LEN + len(t.payload) + CRC_LEN
-            scan = scan_from_raw(raw, t.t_monotonic, angle_deg=self.variant[0],
-                                 resolution_cdeg=self.variant[1],
-                                 units_mm=bool(self.config.units) if self.config else True,
-                                 measuring_mode=self.config.measuring_mode if self.config else 0,
-                                 t_scan=self.scan_time(t.t_monotonic, n_bytes))
+            scan = scan_from_raw(
+                raw,
+                t.t_monotonic,
+                angle_deg=self.variant[0],
+                resolution_cdeg=self.variant[1],
+                units_mm=bool(self.config.units) if self.config else True,
+                measuring_mode=self.config.measuring_mode if self.config else 0,
+                t_scan=self.scan_time(t.t_monotonic, n_bytes),
+            )
         except ProtocolError:
             self._n_rejected += 1
             return

@@ -20,11 +20,41 @@ from typing import Deque, Optional, Sequence, Tuple
 from ptinav.devices.clock import TimedPort, open_port
 from ptinav.devices.errors import ConnectionLost, DeviceTimeout, ProtocolError, WrongDevice
 from ptinav.protocols.arcos import (
-    CLOSE, CONFIG, CONFIG_PACKET, ENABLE, ENCODER, ENCODER_PACKET, ESTOP, OPEN, PULSE, RVEL,
-    SETRV, SETV, SIP_MOVING, SIP_STOPPED, STOP, SYNC0, SYNC1, SYNC2, VEL, ArcosConfig,
-    ArcosParser, EncoderPlausibility, Odometry, P3DXParams, Packet, PacketCounters, Sip,
-    command, command_int, encoder_increment, parse_config_packet, parse_encoder_packet,
-    parse_sip, sync2_strings)
+    CLOSE,
+    CONFIG,
+    CONFIG_PACKET,
+    ENABLE,
+    ENCODER,
+    ENCODER_PACKET,
+    ESTOP,
+    OPEN,
+    PULSE,
+    RVEL,
+    SETRV,
+    SETV,
+    SIP_MOVING,
+    SIP_STOPPED,
+    STOP,
+    SYNC0,
+    SYNC1,
+    SYNC2,
+    VEL,
+    ArcosConfig,
+    ArcosParser,
+    EncoderPlausibility,
+    Odometry,
+    P3DXParams,
+    Packet,
+    PacketCounters,
+    Sip,
+    command,
+    command_int,
+    encoder_increment,
+    parse_config_packet,
+    parse_encoder_packet,
+    parse_sip,
+    sync2_strings,
+)
 
 
 @dataclass(frozen=True)
@@ -93,6 +123,7 @@ class P3DXCounters:
 #: (at most 20 PULSEs a second).
 MIN_PULSE_PERIOD_S = 0.05
 
+
 class P3DX:
     """Driver of a Pioneer P3-DX running ARCOS, over a serial port or TCP (docs/devices.md).
 
@@ -138,11 +169,21 @@ class P3DX:
         sends none (an older ARCOS) leaves :attr:`server_config` None.
     """
 
-    def __init__(self, port: str, limits: VelocityLimits, *, baudrate: int = 115200,
-                 params: P3DXParams = P3DXParams(), accepted_subtypes: Sequence[str] = ("p3dx",),
-                 sync_timeout_s: float = 0.5, sync_attempts: int = 5,
-                 pulse_period_s: Optional[float] = 0.5, encoders: bool = True,
-                 max_queued: int = 64, config_timeout_s: float = 1.0) -> None:
+    def __init__(
+        self,
+        port: str,
+        limits: VelocityLimits,
+        *,
+        baudrate: int = 115200,
+        params: P3DXParams = P3DXParams(),
+        accepted_subtypes: Sequence[str] = ("p3dx",),
+        sync_timeout_s: float = 0.5,
+        sync_attempts: int = 5,
+        pulse_period_s: Optional[float] = 0.5,
+        encoders: bool = True,
+        max_queued: int = 64,
+        config_timeout_s: float = 1.0,
+    ) -> None:
         if not isinstance(limits, VelocityLimits):
             raise ValueError("limits: expected a VelocityLimits (the robot's speed envelope)")
         if pulse_period_s is not None and not pulse_period_s > 0:
@@ -224,10 +265,9 @@ class P3DX:
         self.is_open = True
         if self.pulse_period_s is not None:
             self._pulse_stop.clear()
-            self._pulse_thread = threading.Thread(target=self._pulse_loop,
-                                                  args=(self.effective_pulse_period_s,),
-                                                  name="P3DX-pulse",
-                                                  daemon=True)
+            self._pulse_thread = threading.Thread(
+                target=self._pulse_loop, args=(self.effective_pulse_period_s,), name="P3DX-pulse", daemon=True
+            )
             self._pulse_thread.start()
         return self
 
@@ -249,14 +289,18 @@ class P3DX:
             sub = self.robot_subtype.lower()
             if not any(sub.startswith(a) for a in self.accepted_subtypes):
                 self._write(command(CLOSE))
-                raise WrongDevice(f"{self.port_name}: the robot reports {self.robot_type!r} "
-                                  f"subtype {self.robot_subtype!r}, not one of "
-                                  f"{list(self.accepted_subtypes)}")
+                raise WrongDevice(
+                    f"{self.port_name}: the robot reports {self.robot_type!r} "
+                    f"subtype {self.robot_subtype!r}, not one of "
+                    f"{list(self.accepted_subtypes)}"
+                )
             return
         c = self._parser.counters
-        raise DeviceTimeout(f"{self.port_name}: no ARCOS handshake echo after "
-                            f"{self.sync_attempts} attempts ({c.packets} packets, "
-                            f"{c.discarded_bytes} stray bytes)")
+        raise DeviceTimeout(
+            f"{self.port_name}: no ARCOS handshake echo after "
+            f"{self.sync_attempts} attempts ({c.packets} packets, "
+            f"{c.discarded_bytes} stray bytes)"
+        )
 
     def _saw_sips(self) -> bool:
         return self._n_sips > 0
@@ -358,12 +402,16 @@ class P3DX:
         watchdog [s], SIP period [s], serial number and firmware version; and the
         keep-alive period in use [s]."""
         c = self.server_config
-        return {"name": self.robot_name, "type": self.robot_type, "subtype": self.robot_subtype,
-                "watchdog_s": self.watchdog_s,
-                "sip_cycle_s": None if c is None else c.sip_cycle_ms / 1000.0,
-                "serial_number": None if c is None else c.serial_number,
-                "firmware_version": None if c is None else c.firmware_version,
-                "pulse_period_s": self.effective_pulse_period_s}
+        return {
+            "name": self.robot_name,
+            "type": self.robot_type,
+            "subtype": self.robot_subtype,
+            "watchdog_s": self.watchdog_s,
+            "sip_cycle_s": None if c is None else c.sip_cycle_ms / 1000.0,
+            "serial_number": None if c is None else c.serial_number,
+            "firmware_version": None if c is None else c.firmware_version,
+            "pulse_period_s": self.effective_pulse_period_s,
+        }
 
     def _pulse_loop(self, period: float) -> None:
         try:
@@ -405,8 +453,14 @@ class P3DX:
 
     @property
     def counters(self) -> P3DXCounters:
-        return P3DXCounters(self._parser.counters.snapshot(), self._n_sips, self._n_enc,
-                            self._n_other, self._n_bad, self._enc_check.rejected)
+        return P3DXCounters(
+            self._parser.counters.snapshot(),
+            self._n_sips,
+            self._n_enc,
+            self._n_other,
+            self._n_bad,
+            self._enc_check.rejected,
+        )
 
     def _next_packet(self, deadline: float) -> Optional[Packet]:
         if self._port is None:
@@ -445,8 +499,7 @@ class P3DX:
                 dr = encoder_increment(ref[1], right)
                 self._last_enc = (left, right)
                 k = self.params.ticks_per_m
-                self._encoder.append(EncoderReading(pkt.t_monotonic, left, right, dl, dr,
-                                                    dl / k, dr / k))
+                self._encoder.append(EncoderReading(pkt.t_monotonic, left, right, dl, dr, dl / k, dr / k))
                 self._n_enc += 1
             else:
                 self._n_other += 1

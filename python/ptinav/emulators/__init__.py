@@ -14,5 +14,14 @@ from ptinav.emulators.lms200 import LMS200Emulator
 from ptinav.emulators.p3dx import P3DXEmulator, P3DXState, UnicycleModel
 from ptinav.emulators.pty import DeviceEmulator, FaultConfig, PtyLink, TcpLink
 
-__all__ = ["VG700Emulator", "LMS200Emulator", "P3DXEmulator", "P3DXState", "UnicycleModel",
-           "DeviceEmulator", "FaultConfig", "PtyLink", "TcpLink"]
+__all__ = [
+    "VG700Emulator",
+    "LMS200Emulator",
+    "P3DXEmulator",
+    "P3DXState",
+    "UnicycleModel",
+    "DeviceEmulator",
+    "FaultConfig",
+    "PtyLink",
+    "TcpLink",
+]

@@ -16,8 +16,8 @@ from typing import Callable, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ptinav.protocols import vg700 as vg
 from ptinav.emulators.pty import DeviceEmulator, FaultConfig, Link, PtyLink
+from ptinav.protocols import vg700 as vg
 
 Vector = Sequence[float]
 
@@ -59,15 +59,25 @@ class VG700Emulator(DeviceEmulator):
         Send at 38400 baud.
     """
 
-    def __init__(self, rates_source: Optional[Callable[[], Vector]] = None, *,
-                 attitude_source: Optional[Callable[[], Tuple[float, float]]] = None,
-                 accel_source: Optional[Callable[[], Vector]] = None,
-                 link: Optional[Link] = None, symlink=None, rate_range_dps: float = 200.0,
-                 accel_range_g: float = 4.0, R_body_sensor=vg.R_FRD_TO_FLU,
-                 rate_hz: float = 100.0, temperature_c: float = 25.0,
-                 version: str = "VG700MB-200 ptinav emulator", serial_number: int = 9911750,
-                 checksum_modulus: int = 256, faults: Optional[FaultConfig] = None,
-                 pace: bool = True) -> None:
+    def __init__(
+        self,
+        rates_source: Optional[Callable[[], Vector]] = None,
+        *,
+        attitude_source: Optional[Callable[[], Tuple[float, float]]] = None,
+        accel_source: Optional[Callable[[], Vector]] = None,
+        link: Optional[Link] = None,
+        symlink=None,
+        rate_range_dps: float = 200.0,
+        accel_range_g: float = 4.0,
+        R_body_sensor=vg.R_FRD_TO_FLU,
+        rate_hz: float = 100.0,
+        temperature_c: float = 25.0,
+        version: str = "VG700MB-200 ptinav emulator",
+        serial_number: int = 9911750,
+        checksum_modulus: int = 256,
+        faults: Optional[FaultConfig] = None,
+        pace: bool = True,
+    ) -> None:
         if not rate_hz > 0:
             raise ValueError("rate_hz: must be positive")
         link = link if link is not None else PtyLink(symlink, baud=vg.BAUDRATE)
@@ -111,8 +121,11 @@ class VG700Emulator(DeviceEmulator):
             if c == vg.CMD_PING:
                 self.send(vg.REPLY_PING)
             elif c in (vg.CMD_SCALED_MODE, vg.CMD_ANGLE_MODE, vg.CMD_VOLTAGE_MODE):
-                self.mode = {vg.CMD_SCALED_MODE: "scaled", vg.CMD_ANGLE_MODE: "angle",
-                             vg.CMD_VOLTAGE_MODE: "voltage"}[c]
+                self.mode = {
+                    vg.CMD_SCALED_MODE: "scaled",
+                    vg.CMD_ANGLE_MODE: "angle",
+                    vg.CMD_VOLTAGE_MODE: "voltage",
+                }[c]
                 self.send(vg.MODE_COMMANDS[self.mode][1])
             elif c == vg.CMD_POLLED:
                 self.continuous = False
@@ -143,11 +156,17 @@ class VG700Emulator(DeviceEmulator):
 
     def _emit_packet(self, now: float) -> None:
         try:
-            w_body = np.zeros(3) if self.rates_source is None else \
-                np.asarray(self.rates_source(), dtype=np.float64).reshape(3)
+            w_body = (
+                np.zeros(3)
+                if self.rates_source is None
+                else np.asarray(self.rates_source(), dtype=np.float64).reshape(3)
+            )
             w_sensor = self.R_body_sensor.T @ w_body
-            acc = np.array([0.0, 0.0, 1.0]) if self.accel_source is None else \
-                np.asarray(self.accel_source(), dtype=np.float64).reshape(3)
+            acc = (
+                np.array([0.0, 0.0, 1.0])
+                if self.accel_source is None
+                else np.asarray(self.accel_source(), dtype=np.float64).reshape(3)
+            )
             att = (0.0, 0.0) if self.attitude_source is None else tuple(self.attitude_source())
         except Exception as exc:  # a broken source must not kill the device
             self.source_errors += 1

@@ -44,8 +44,8 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from ptinav.protocols import lms200 as lms
 from ptinav.emulators.pty import DeviceEmulator, FaultConfig, Link, PtyLink
+from ptinav.protocols import lms200 as lms
 
 ScanSource = Callable[[], Tuple[np.ndarray, np.ndarray]]
 
@@ -133,14 +133,25 @@ class LMS200Emulator(DeviceEmulator):
         Send at the emulated line rate.
     """
 
-    def __init__(self, scan_source: Optional[ScanSource] = None, *, link: Optional[Link] = None,
-                 symlink=None, type_string: str = "LMS200;30106",
-                 supports_reflectivity: Optional[bool] = None, boot_baud: int = 9600,
-                 units_mm: bool = False, variant: Tuple[int, int] = (180, 100),
-                 status_byte: int = lms.STATUS_OK, scan_rate_hz: Optional[float] = None,
-                 faults: Optional[FaultConfig] = None, pace: bool = True,
-                 model: Optional[str] = None, boot_time_s: float = 5.0,
-                 availability: int = 0) -> None:
+    def __init__(
+        self,
+        scan_source: Optional[ScanSource] = None,
+        *,
+        link: Optional[Link] = None,
+        symlink=None,
+        type_string: str = "LMS200;30106",
+        supports_reflectivity: Optional[bool] = None,
+        boot_baud: int = 9600,
+        units_mm: bool = False,
+        variant: Tuple[int, int] = (180, 100),
+        status_byte: int = lms.STATUS_OK,
+        scan_rate_hz: Optional[float] = None,
+        faults: Optional[FaultConfig] = None,
+        pace: bool = True,
+        model: Optional[str] = None,
+        boot_time_s: float = 5.0,
+        availability: int = 0,
+    ) -> None:
         if model is not None:
             if type_string != "LMS200;30106" or supports_reflectivity is not None:
                 raise ValueError("model: give either model or type_string / supports_reflectivity")
@@ -160,8 +171,9 @@ class LMS200Emulator(DeviceEmulator):
         super().__init__(link, baud=boot_baud, faults=faults, pace=pace, check_baud=True)
         self.scan_source = scan_source
         self.type_string = type_string
-        self.supports_reflectivity = (";S14" in type_string) if supports_reflectivity is None \
-            else bool(supports_reflectivity)
+        self.supports_reflectivity = (
+            (";S14" in type_string) if supports_reflectivity is None else bool(supports_reflectivity)
+        )
         self.status_byte = int(status_byte)
         self.scan_rate_override = scan_rate_hz
         self.angle_deg, self.resolution_cdeg = int(variant[0]), int(variant[1])
@@ -203,10 +215,14 @@ class LMS200Emulator(DeviceEmulator):
 
     def status(self) -> lms.LmsStatus:
         """The status the 0xB1 reply reports now."""
-        return lms.LmsStatus(operating_mode=self.operating_mode,
-                             measuring_mode=self.config.measuring_mode,
-                             scan_angle_deg=self.angle_deg, resolution_cdeg=self.resolution_cdeg,
-                             baudrate=self.baud or 0, units=self.config.units)
+        return lms.LmsStatus(
+            operating_mode=self.operating_mode,
+            measuring_mode=self.config.measuring_mode,
+            scan_angle_deg=self.angle_deg,
+            resolution_cdeg=self.resolution_cdeg,
+            baudrate=self.baud or 0,
+            units=self.config.units,
+        )
 
     # -- protocol -----------------------------------------------------------------------
     def on_link_reset(self) -> None:
@@ -267,12 +283,16 @@ class LMS200Emulator(DeviceEmulator):
                 self._reply(cmd, b"\x00" + self.config.to_bytes())
         elif cmd == lms.CMD_RESET and not body:
             # ACK and 0x91 (not command | 0x80) at the present rate, then the restart
-            self.send(bytes((lms.ACK,)) + lms.build_telegram(
-                bytes((lms.REPLY_RESET, self.status_byte)), lms.HOST_ADDRESS))
+            self.send(
+                bytes((lms.ACK,))
+                + lms.build_telegram(bytes((lms.REPLY_RESET, self.status_byte)), lms.HOST_ADDRESS)
+            )
             self._restart(self._now)
         else:
-            self.send(bytes((lms.ACK,)) + lms.build_telegram(
-                bytes((lms.REPLY_INCORRECT, cmd, self.status_byte)), lms.HOST_ADDRESS))
+            self.send(
+                bytes((lms.ACK,))
+                + lms.build_telegram(bytes((lms.REPLY_INCORRECT, cmd, self.status_byte)), lms.HOST_ADDRESS)
+            )
 
     def _restart(self, now: float) -> None:
         """The device restarts: output stops, input is ignored, the line returns to the
@@ -339,8 +359,7 @@ class LMS200Emulator(DeviceEmulator):
             if not 1 <= start <= stop <= self.value_count:
                 return 2
         self.operating_mode = mode
-        self.streaming = {lms.MODE_MEAN: "b6", lms.MODE_SUBRANGE: "b7",
-                          lms.MODE_MEAN_SUBRANGE: "bf"}[mode]
+        self.streaming = {lms.MODE_MEAN: "b6", lms.MODE_SUBRANGE: "b7", lms.MODE_MEAN_SUBRANGE: "bf"}[mode]
         self.mean_scans, self.subrange, self._mean_acc = n_scans, (start, stop), []
         return 0
 
@@ -351,9 +370,14 @@ class LMS200Emulator(DeviceEmulator):
             if now < self.booting_until:
                 return min(self.booting_until, now + 0.05)
             self.booting_until = None  # up again: the power-on message, at the boot rate
-            self.send(lms.build_telegram(bytes((lms.REPLY_POWER_ON,))
-                                         + self.type_string.encode("ascii", "replace")
-                                         + bytes((self.status_byte,)), lms.HOST_ADDRESS))
+            self.send(
+                lms.build_telegram(
+                    bytes((lms.REPLY_POWER_ON,))
+                    + self.type_string.encode("ascii", "replace")
+                    + bytes((self.status_byte,)),
+                    lms.HOST_ADDRESS,
+                )
+            )
         pend = self._parser.pending_since
         if pend is not None and now - pend > 0.2:
             for _ in self._parser.expire():
@@ -417,34 +441,41 @@ class LMS200Emulator(DeviceEmulator):
             codes = lms.range_codes(ranges, units_mm=mm)
             # real-time indices (availability bit 1): the scan index, then the telegram index
             rt = bool(self.config.availability & 0x02)
-            idx = dict(units_mm=mm, scan_index=self.scan_index if rt else None,
-                       telegram_index=self.telegram_index if rt else None)
+            idx = dict(
+                units_mm=mm,
+                scan_index=self.scan_index if rt else None,
+                telegram_index=self.telegram_index if rt else None,
+            )
             start, stop = self.subrange
             if kind == "b0":
                 data, command = lms.encode_b0(codes, **idx), lms.REPLY_VALUES
             elif kind == "b6":
                 data, command = lms.encode_b6(self.mean_scans, codes, **idx), lms.REPLY_MEAN
             elif kind == "b7":
-                data = lms.encode_b7(start, stop, codes[start - 1:stop], **idx)
+                data = lms.encode_b7(start, stop, codes[start - 1 : stop], **idx)
                 command = lms.REPLY_SUBRANGE
             elif kind == "bf":
-                data = lms.encode_bf(self.mean_scans, start, stop, codes[start - 1:stop], **idx)
+                data = lms.encode_bf(self.mean_scans, start, stop, codes[start - 1 : stop], **idx)
                 command = lms.REPLY_MEAN_SUBRANGE
             else:
                 refl = np.asarray(refl, dtype=np.float64)
                 if refl.shape != (n,):
                     raise ValueError(f"scan_source: reflectivity of shape {refl.shape}, expected ({n},)")
                 start, stop = self.reflectivity_range
-                r = np.clip(np.rint(np.nan_to_num(refl[start - 1:stop])), 0, 255)
-                data = lms.encode_c4(codes, r, start=start, stop=stop,
-                                     scan_index=self.scan_index if rt else None,
-                                     telegram_index=self.telegram_index)
+                r = np.clip(np.rint(np.nan_to_num(refl[start - 1 : stop])), 0, 255)
+                data = lms.encode_c4(
+                    codes,
+                    r,
+                    start=start,
+                    stop=stop,
+                    scan_index=self.scan_index if rt else None,
+                    telegram_index=self.telegram_index,
+                )
                 command = lms.REPLY_RANGE_REFLECTIVITY
         except Exception as exc:  # a broken source must not kill the device
             self.source_errors += 1
             self.last_source_error = exc
             return
-        self.send(lms.build_telegram(bytes((command,)) + data + bytes((self.status_byte,)),
-                                     lms.HOST_ADDRESS))
+        self.send(lms.build_telegram(bytes((command,)) + data + bytes((self.status_byte,)), lms.HOST_ADDRESS))
         self.telegram_index = (self.telegram_index + 1) & 0xFF
         self.scans_sent += 1

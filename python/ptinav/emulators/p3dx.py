@@ -32,9 +32,9 @@ from dataclasses import dataclass
 from typing import Callable, Optional, Sequence, Tuple, Union
 
 from ptinav import p3dx_geometry as geometry
-from ptinav.protocols import arcos as ar
 from ptinav.emulators.pty import DeviceEmulator, FaultConfig, Link, PtyLink, TcpLink
 from ptinav.frames import wrap_pi, xy_in_frame
+from ptinav.protocols import arcos as ar
 
 
 @dataclass
@@ -105,8 +105,7 @@ class UnicycleModel:
         s.x_m += self.v * math.cos(th_mid) * dt
         s.y_m += self.v * math.sin(th_mid) * dt
         s.theta_rad = wrap_pi(s.theta_rad + self.omega * dt)
-        s.v_left_mps, s.v_right_mps = geometry.wheel_speeds(self.v, self.omega,
-                                                            self.kinematic_track_m)
+        s.v_left_mps, s.v_right_mps = geometry.wheel_speeds(self.v, self.omega, self.kinematic_track_m)
         s.omega_radps = self.omega
         s.left_travel_m += s.v_left_mps * dt
         s.right_travel_m += s.v_right_mps * dt
@@ -160,35 +159,55 @@ class P3DXEmulator(DeviceEmulator):
         Injected transmission faults.
     """
 
-    def __init__(self, on_command: Optional[Callable[[float, float], None]] = None,
-                 state: Optional[Callable[[], StateLike]] = None, *,
-                 link: Optional[Link] = None, tcp_address: Optional[Tuple[str, int]] = None,
-                 symlink=None, baud: int = 115200, autobaud: bool = True,
-                 name: str = "ptinav", robot_type: str = "Pioneer", subtype: str = "p3dx-sh",
-                 params: ar.P3DXParams = ar.P3DXParams(), sip_period_s: float = 0.1,
-                 watchdog_s: float = 2.0, max_v_mps: float = 2.2,
-                 max_omega_radps: float = math.radians(500.0),
-                 faults: Optional[FaultConfig] = None,
-                 on_estop: Optional[Callable[[], None]] = None,
-                 on_watchdog: Optional[Callable[[float], None]] = None,
-                 accel_mps2: float = geometry.TRANS_ACCEL_MPS2,
-                 rot_accel_radps2: float = geometry.ROT_ACCEL_RADPS2,
-                 serial_number: str = "EMULATED") -> None:
+    def __init__(
+        self,
+        on_command: Optional[Callable[[float, float], None]] = None,
+        state: Optional[Callable[[], StateLike]] = None,
+        *,
+        link: Optional[Link] = None,
+        tcp_address: Optional[Tuple[str, int]] = None,
+        symlink=None,
+        baud: int = 115200,
+        autobaud: bool = True,
+        name: str = "ptinav",
+        robot_type: str = "Pioneer",
+        subtype: str = "p3dx-sh",
+        params: ar.P3DXParams = ar.P3DXParams(),
+        sip_period_s: float = 0.1,
+        watchdog_s: float = 2.0,
+        max_v_mps: float = 2.2,
+        max_omega_radps: float = math.radians(500.0),
+        faults: Optional[FaultConfig] = None,
+        on_estop: Optional[Callable[[], None]] = None,
+        on_watchdog: Optional[Callable[[float], None]] = None,
+        accel_mps2: float = geometry.TRANS_ACCEL_MPS2,
+        rot_accel_radps2: float = geometry.ROT_ACCEL_RADPS2,
+        serial_number: str = "EMULATED",
+    ) -> None:
         if not sip_period_s > 0 or not watchdog_s > 0:
             raise ValueError("sip_period_s, watchdog_s: must be positive")
-        for label, value in (("max_v_mps", max_v_mps), ("max_omega_radps", max_omega_radps),
-                             ("accel_mps2", accel_mps2), ("rot_accel_radps2", rot_accel_radps2)):
+        for label, value in (
+            ("max_v_mps", max_v_mps),
+            ("max_omega_radps", max_omega_radps),
+            ("accel_mps2", accel_mps2),
+            ("rot_accel_radps2", rot_accel_radps2),
+        ):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{label}: must be finite and positive, got {value!r}")
-        for label, text in (("name", name), ("robot_type", robot_type), ("subtype", subtype),
-                            ("serial_number", serial_number)):
+        for label, text in (
+            ("name", name),
+            ("robot_type", robot_type),
+            ("subtype", subtype),
+            ("serial_number", serial_number),
+        ):
             if not (str(text).isascii() and "\x00" not in str(text)):
                 raise ValueError(f"{label}: must be ASCII without NUL bytes, got {text!r}")
         if link is None:
             link = TcpLink(*tcp_address) if tcp_address is not None else PtyLink(symlink, baud=baud)
         tcp = isinstance(link, TcpLink)
-        super().__init__(link, baud=None if tcp else baud, faults=faults, pace=not tcp,
-                         check_baud=not tcp and not autobaud)
+        super().__init__(
+            link, baud=None if tcp else baud, faults=faults, pace=not tcp, check_baud=not tcp and not autobaud
+        )
         self.autobaud = autobaud
         self.params = params
         self.name, self.robot_type, self.subtype = name, robot_type, subtype
@@ -259,8 +278,7 @@ class P3DXEmulator(DeviceEmulator):
                 self.send(ar.command(cmd))
                 self.sync += 1
             elif cmd == ar.SYNC2 and self.sync == 2:
-                self.send(ar.build_packet(ar.build_sync2_reply(self.name, self.robot_type,
-                                                               self.subtype)))
+                self.send(ar.build_packet(ar.build_sync2_reply(self.name, self.robot_type, self.subtype)))
                 self.sync = 3
                 self.sessions += 1
             elif cmd == ar.SYNC0:
@@ -329,6 +347,7 @@ class P3DXEmulator(DeviceEmulator):
         """The CONFIGpac this emulator sends now (P3OM ch. 6): its own configuration in
         ARCOS units; unmodelled fields (PID gains, PWM, sonar, gyro) are 0. ``autobaud``
         is 0 because HOSTBAUD is not emulated (a client stays at its connect rate)."""
+
         def u16(value: float) -> int:  # ARCOS's unsigned fields hold 0 … 65535
             return max(0, min(0xFFFF, round(value)))
 
@@ -336,14 +355,26 @@ class P3DXEmulator(DeviceEmulator):
         baud = self.baud if self.baud is not None else 115200
         rot_acc, trans_acc = u16(deg(self.rot_accel_radps2)), u16(self.accel_mps2 * 1000)
         return ar.ArcosConfig(
-            robot_type=self.robot_type, subtype=self.subtype, serial_number=self.serial_number,
-            rot_vel_top=u16(deg(self.top_omega_radps)), trans_vel_top=u16(self.top_v_mps * 1000),
-            rot_accel_top=rot_acc, trans_accel_top=trans_acc, name=self.name,
+            robot_type=self.robot_type,
+            subtype=self.subtype,
+            serial_number=self.serial_number,
+            rot_vel_top=u16(deg(self.top_omega_radps)),
+            trans_vel_top=u16(self.top_v_mps * 1000),
+            rot_accel_top=rot_acc,
+            trans_accel_top=trans_acc,
+            name=self.name,
             sip_cycle_ms=min(255, round(self.sip_period_s * 1000)),
-            host_baud=ar.BAUD_CODES.get(baud, 4), watchdog_ms=u16(self.watchdog_s * 1000),
-            rot_vel_max=u16(deg(self.omega_max_radps)), trans_vel_max=u16(self.v_max_mps * 1000),
-            rot_accel=rot_acc, rot_decel=rot_acc, trans_accel=trans_acc, trans_decel=trans_acc,
-            ticks_mm=u16(self.params.ticks_per_m / 1000.0), firmware_version="ptinav")
+            host_baud=ar.BAUD_CODES.get(baud, 4),
+            watchdog_ms=u16(self.watchdog_s * 1000),
+            rot_vel_max=u16(deg(self.omega_max_radps)),
+            trans_vel_max=u16(self.v_max_mps * 1000),
+            rot_accel=rot_acc,
+            rot_decel=rot_acc,
+            trans_accel=trans_acc,
+            trans_decel=trans_acc,
+            ticks_mm=u16(self.params.ticks_per_m / 1000.0),
+            firmware_version="ptinav",
+        )
 
     def _read_state(self, now: float) -> P3DXState:
         if self.model is not None:
@@ -384,17 +415,36 @@ class P3DXEmulator(DeviceEmulator):
         moving = abs(s.v_left_mps) + abs(s.v_right_mps) > 0.0005
         # ROTVEL (P3OM ch. 6, standard SIP): the turn rate; from the wheel speeds and
         # DiffConvFactor when the state does not give it, as ARIA computes it without ROTVEL
-        rot = s.omega_radps if s.omega_radps is not None else \
-            (s.v_right_mps - s.v_left_mps) * 1000.0 / 2.0 * self.params.diff_conv_factor
+        rot = (
+            s.omega_radps
+            if s.omega_radps is not None
+            else (s.v_right_mps - s.v_left_mps) * 1000.0 / 2.0 * self.params.diff_conv_factor
+        )
         return ar.Sip(
-            t_monotonic=0.0, moving=moving, x_raw=int(round(x * mm)) & 0x7FFF,
-            y_raw=int(round(y * mm)) & 0x7FFF, x_m=x, y_m=y, theta_rad=th,
-            v_left_mps=s.v_left_mps, v_right_mps=s.v_right_mps, battery_v=s.battery_v,
-            stall_left=s.stall_left, stall_right=s.stall_right,
+            t_monotonic=0.0,
+            moving=moving,
+            x_raw=int(round(x * mm)) & 0x7FFF,
+            y_raw=int(round(y * mm)) & 0x7FFF,
+            x_m=x,
+            y_m=y,
+            theta_rad=th,
+            v_left_mps=s.v_left_mps,
+            v_right_mps=s.v_right_mps,
+            battery_v=s.battery_v,
+            stall_left=s.stall_left,
+            stall_right=s.stall_right,
             flags=(0x01 if self.motors_enabled else 0),
             sonar=tuple((i, r) for i, r in enumerate(s.sonar_m)),
-            grip_state=0, anport=0, analog=0, digin=0, digout=0, battery_x10_v=s.battery_v,
-            charge_state=0, rot_vel_radps=rot, fault_flags=0)
+            grip_state=0,
+            anport=0,
+            analog=0,
+            digin=0,
+            digout=0,
+            battery_x10_v=s.battery_v,
+            charge_state=0,
+            rot_vel_radps=rot,
+            fault_flags=0,
+        )
 
     def _encoder_counts(self, s: P3DXState, now: float) -> Tuple[int, int]:
         if s.left_travel_m is not None and s.right_travel_m is not None:
@@ -412,8 +462,9 @@ class P3DXEmulator(DeviceEmulator):
 DEFAULT_TCP_ADDRESS = ("127.0.0.1", 8101)  #: where Pioneer simulators listen
 
 
-def serve_tcp(host: str = DEFAULT_TCP_ADDRESS[0], port: int = DEFAULT_TCP_ADDRESS[1],
-              **kwargs) -> P3DXEmulator:
+def serve_tcp(
+    host: str = DEFAULT_TCP_ADDRESS[0], port: int = DEFAULT_TCP_ADDRESS[1], **kwargs
+) -> P3DXEmulator:
     """A :class:`P3DXEmulator` listening on TCP (127.0.0.1:8101 by default)."""
     return P3DXEmulator(tcp_address=(host, port), **kwargs)
 

@@ -33,10 +33,35 @@ from typing import Deque, Optional, Tuple, Union
 
 import numpy as np
 
-_SPEEDS = {getattr(termios, f"B{n}"): n for n in
-           (50, 75, 110, 134, 150, 200, 300, 600, 1200, 1800, 2400, 4800, 9600, 19200, 38400,
-            57600, 115200, 230400, 460800, 500000, 576000, 921600, 1000000)
-           if hasattr(termios, f"B{n}")}
+_SPEEDS = {
+    getattr(termios, f"B{n}"): n
+    for n in (
+        50,
+        75,
+        110,
+        134,
+        150,
+        200,
+        300,
+        600,
+        1200,
+        1800,
+        2400,
+        4800,
+        9600,
+        19200,
+        38400,
+        57600,
+        115200,
+        230400,
+        460800,
+        500000,
+        576000,
+        921600,
+        1000000,
+    )
+    if hasattr(termios, f"B{n}")
+}
 _CONSTANTS = {v: k for k, v in _SPEEDS.items()}
 
 
@@ -317,8 +342,15 @@ class DeviceEmulator(abc.ABC):
         Ignore input and lose output while the driver's line rate differs from ``baud``.
     """
 
-    def __init__(self, link: Link, *, baud: Optional[int], faults: Optional[FaultConfig] = None,
-                 pace: bool = True, check_baud: bool = True) -> None:
+    def __init__(
+        self,
+        link: Link,
+        *,
+        baud: Optional[int],
+        faults: Optional[FaultConfig] = None,
+        pace: bool = True,
+        check_baud: bool = True,
+    ) -> None:
         self.link = link
         self._baud = baud
         self.faults = faults or FaultConfig()
@@ -515,7 +547,7 @@ class DeviceEmulator(abc.ABC):
             else:
                 part = chunk
             if len(part) < len(chunk):
-                self._out[0] = (chunk[len(part):], rate)
+                self._out[0] = (chunk[len(part) :], rate)
             else:
                 self._out.popleft()
             self._write_out(part, rate)
@@ -533,7 +565,7 @@ class DeviceEmulator(abc.ABC):
                 flip = self._rng.random(arr.size) < f.bit_flip_rate
                 k = int(flip.sum())
                 if k:
-                    arr[flip] ^= (np.uint8(1) << self._rng.integers(0, 8, k).astype(np.uint8))
+                    arr[flip] ^= np.uint8(1) << self._rng.integers(0, 8, k).astype(np.uint8)
                     self.stats.bits_flipped += k
             if f.drop_rate > 0:
                 keep = self._rng.random(arr.size) >= f.drop_rate

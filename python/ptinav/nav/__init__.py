@@ -7,20 +7,52 @@ watchdogs stop the robot when a stream falls silent. The loop knows its devices 
 through the small interfaces of :mod:`ptinav.nav.interfaces`.
 """
 
-from ptinav.nav.interfaces import (Base, EncoderSample, Gyro, Laser, RateSample, ScanSample,
-                                   encoder_sample, rate_sample, scan_sample)
+from ptinav.frames import attitude_from_gravity
+from ptinav.nav.interfaces import (
+    Base,
+    EncoderSample,
+    Gyro,
+    Laser,
+    RateSample,
+    ScanSample,
+    encoder_sample,
+    rate_sample,
+    scan_sample,
+)
 from ptinav.nav.limits import CommandLimiter
 from ptinav.nav.loop import EXIT_CODES, LoopResult, NavigationLoop
 from ptinav.nav.metrics import TRAJECTORY_COLUMNS, RunMetrics, summary_stats
-from ptinav.frames import attitude_from_gravity
 from ptinav.nav.navigator import Decision, Navigator, TaskParams
 from ptinav.nav.params import LoopParams, RobotLimits, WatchdogParams
 from ptinav.nav.readers import DeviceReader, RateMeter
 from ptinav.nav.status import Status, StatusLine
 
 __all__ = [
-    "Base", "EncoderSample", "Gyro", "Laser", "RateSample", "ScanSample", "encoder_sample",
-    "rate_sample", "scan_sample", "CommandLimiter", "EXIT_CODES", "LoopResult",
-    "NavigationLoop", "TRAJECTORY_COLUMNS", "RunMetrics", "summary_stats", "LoopParams",
-    "RobotLimits", "WatchdogParams", "Navigator", "TaskParams", "Decision", "attitude_from_gravity", "DeviceReader", "RateMeter", "Status", "StatusLine",
+    "Base",
+    "EncoderSample",
+    "Gyro",
+    "Laser",
+    "RateSample",
+    "ScanSample",
+    "encoder_sample",
+    "rate_sample",
+    "scan_sample",
+    "CommandLimiter",
+    "EXIT_CODES",
+    "LoopResult",
+    "NavigationLoop",
+    "TRAJECTORY_COLUMNS",
+    "RunMetrics",
+    "summary_stats",
+    "LoopParams",
+    "RobotLimits",
+    "WatchdogParams",
+    "Navigator",
+    "TaskParams",
+    "Decision",
+    "attitude_from_gravity",
+    "DeviceReader",
+    "RateMeter",
+    "Status",
+    "StatusLine",
 ]

@@ -13,7 +13,6 @@ the drivers provide it.
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 from typing import Any, Optional, Protocol, Tuple
 

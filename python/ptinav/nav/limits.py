@@ -25,7 +25,6 @@ from typing import Optional, Tuple
 from ptinav.nav.params import RobotLimits
 
 
-
 def mmps_to_mps(n: int) -> float:
     """VEL units (mm/s) to m/s, computed as the P3-DX driver reports what it sent."""
     return n / 1000.0

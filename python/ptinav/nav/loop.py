@@ -47,8 +47,14 @@ from typing import Any, Callable, Deque, List, Optional, Tuple
 import numpy as np
 
 from ptinav.core import NavigationParams, Pose
-from ptinav.nav.interfaces import (EncoderSample, RateSample, ScanSample, encoder_sample,
-                                   rate_sample, scan_sample)
+from ptinav.nav.interfaces import (
+    EncoderSample,
+    RateSample,
+    ScanSample,
+    encoder_sample,
+    rate_sample,
+    scan_sample,
+)
 from ptinav.nav.limits import CommandLimiter
 from ptinav.nav.metrics import RunMetrics
 from ptinav.nav.navigator import Navigator, TaskParams
@@ -57,8 +63,15 @@ from ptinav.nav.readers import DeviceReader, RateMeter
 from ptinav.nav.status import Status, StatusLine
 
 #: Exit status of ``ptinav run`` per way the loop ended.
-EXIT_CODES = {"reached": 0, "stopped": 0, "gave_up": 1, "time_limit": 1, "device_lost": 3,
-              "interrupted": 130, "terminated": 143}
+EXIT_CODES = {
+    "reached": 0,
+    "stopped": 0,
+    "gave_up": 1,
+    "time_limit": 1,
+    "device_lost": 3,
+    "interrupted": 130,
+    "terminated": 143,
+}
 
 #: Longest the main thread sleeps between two checks of the watchdogs [s].
 WAKE_PERIOD_S = 0.01
@@ -67,9 +80,11 @@ STREAMS = ("scan", "gyro", "encoder")
 
 #: Per stream: the reader (device) that feeds it, how messages name that device, its key
 #: in the configuration, and what the stream carries.
-DEVICE_OF = {"scan": ("lms", "laser (LMS 200)", "lms.port", "valid scan"),
-             "gyro": ("gyro", "gyro (VG700M)", "gyro.port", "gyro sample"),
-             "encoder": ("robot", "robot (P3-DX)", "robot.port", "encoder packet")}
+DEVICE_OF = {
+    "scan": ("lms", "laser (LMS 200)", "lms.port", "valid scan"),
+    "gyro": ("gyro", "gyro (VG700M)", "gyro.port", "gyro sample"),
+    "encoder": ("robot", "robot (P3-DX)", "robot.port", "encoder packet"),
+}
 
 
 @dataclass
@@ -131,13 +146,20 @@ class LoopResult:
     def summary(self, goal_xy: Tuple[float, float]) -> dict:
         """Everything of ``run_metrics.json`` but the timing statistics."""
         p = self.pose
-        return {"reason": self.reason, "reached_goal": self.reached_goal,
-                "exit_code": self.exit_code, "goal_xy": list(goal_xy), "duration_s": self.duration_s,
-                "distance_to_goal_m": self.distance_to_goal_m,
-                "final_pose": {"x": p.x, "y": p.y, "z": p.z, "roll": p.roll, "pitch": p.pitch,
-                               "yaw": p.yaw},
-                "faults": self.faults, "events": self.events, "devices": self.devices,
-                "gyro_calibration": self.gyro_calibration, "device_lost": self.lost}
+        return {
+            "reason": self.reason,
+            "reached_goal": self.reached_goal,
+            "exit_code": self.exit_code,
+            "goal_xy": list(goal_xy),
+            "duration_s": self.duration_s,
+            "distance_to_goal_m": self.distance_to_goal_m,
+            "final_pose": {"x": p.x, "y": p.y, "z": p.z, "roll": p.roll, "pitch": p.pitch, "yaw": p.yaw},
+            "faults": self.faults,
+            "events": self.events,
+            "devices": self.devices,
+            "gyro_calibration": self.gyro_calibration,
+            "device_lost": self.lost,
+        }
 
 
 class NavigationLoop:
@@ -174,16 +196,32 @@ class NavigationLoop:
         those; ``start(t, pose, navigator)`` and ``command(t, v, omega)``.
     """
 
-    def __init__(self, laser: Any, gyro: Any, base: Any, goal_xy, *,
-                 params: Optional[NavigationParams] = None, limits: RobotLimits = RobotLimits(),
-                 watchdog: WatchdogParams = WatchdogParams(), loop: LoopParams = LoopParams(),
-                 task: TaskParams = TaskParams(), cycle: Any = None, status: Optional[StatusLine] = None,
-                 clock: Callable[[], float] = time.monotonic, recorder: Any = None) -> None:
+    def __init__(
+        self,
+        laser: Any,
+        gyro: Any,
+        base: Any,
+        goal_xy,
+        *,
+        params: Optional[NavigationParams] = None,
+        limits: RobotLimits = RobotLimits(),
+        watchdog: WatchdogParams = WatchdogParams(),
+        loop: LoopParams = LoopParams(),
+        task: TaskParams = TaskParams(),
+        cycle: Any = None,
+        status: Optional[StatusLine] = None,
+        clock: Callable[[], float] = time.monotonic,
+        recorder: Any = None,
+    ) -> None:
         gx, gy = (float(v) for v in goal_xy)
         if not (math.isfinite(gx) and math.isfinite(gy)):
             raise ValueError("goal_xy: must be two finite numbers [m]")
-        for name, value, cls in (("limits", limits, RobotLimits), ("watchdog", watchdog, WatchdogParams),
-                                 ("loop", loop, LoopParams), ("task", task, TaskParams)):
+        for name, value, cls in (
+            ("limits", limits, RobotLimits),
+            ("watchdog", watchdog, WatchdogParams),
+            ("loop", loop, LoopParams),
+            ("task", task, TaskParams),
+        ):
             if not isinstance(value, cls):
                 raise ValueError(f"{name}: expected a {cls.__name__}")
         self.laser, self.gyro, self.base = laser, gyro, base
@@ -288,10 +326,15 @@ class NavigationLoop:
         self._drain()
         if self._check_lost(now):
             return "device_lost"
-        faults = frozenset(s for s, timeout in (("scan", self.watchdog.scan_timeout_s),
-                                                ("gyro", self.watchdog.gyro_timeout_s),
-                                                ("encoder", self.watchdog.encoder_timeout_s))
-                           if now - self._heard[s] > timeout)
+        faults = frozenset(
+            s
+            for s, timeout in (
+                ("scan", self.watchdog.scan_timeout_s),
+                ("gyro", self.watchdog.gyro_timeout_s),
+                ("encoder", self.watchdog.encoder_timeout_s),
+            )
+            if now - self._heard[s] > timeout
+        )
         if faults:
             for s in faults - self._faulted:
                 self.trips[s] += 1
@@ -371,7 +414,7 @@ class NavigationLoop:
                 g = self._gyro_in.popleft()
                 if g.t > t0:
                     if self.recorder is not None:
-                        g, = self.recorder.gyro([g])
+                        (g,) = self.recorder.gyro([g])
                     rates.append(g.rates)
                     if g.gravity is not None:
                         gravity.append(g.gravity)
@@ -397,23 +440,34 @@ class NavigationLoop:
             self._wake.wait(WAKE_PERIOD_S)
             self._wake.clear()
         moved = bool(np.any(travel > 1e-3))
-        cal = self.navigator.calibrate(rates, gravity if gravity else None, moved=moved,
-                                       duration_s=self._clock() - t0)
+        cal = self.navigator.calibrate(
+            rates, gravity if gravity else None, moved=moved, duration_s=self._clock() - t0
+        )
         self.gyro_calibration = cal.summary()
         used = cal.used
         if not used:
-            self.last_error = ("gyro calibration: " + ("the robot moved" if moved else "no gyro sample")
-                               + "; the bias is taken as 0")
+            self.last_error = (
+                "gyro calibration: "
+                + ("the robot moved" if moved else "no gyro sample")
+                + "; the bias is taken as 0"
+            )
 
     def result(self, reason: str) -> LoopResult:
         now = self._clock()
         return LoopResult(
-            reason=reason, exit_code=EXIT_CODES.get(reason, 1), cycles=self.cycles, pose=self.pose,
+            reason=reason,
+            exit_code=EXIT_CODES.get(reason, 1),
+            cycles=self.cycles,
+            pose=self.pose,
             distance_to_goal_m=self.distance_to_goal_m,
             duration_s=(now - self.t_start) if self.t_start is not None else 0.0,
-            faults=self.fault_counters(), events=list(self.events), metrics=self.metrics,
-            devices=self.device_counters(), gyro_calibration=dict(self.gyro_calibration),
-            lost=dict(self.lost) if self.lost is not None else None)
+            faults=self.fault_counters(),
+            events=list(self.events),
+            metrics=self.metrics,
+            devices=self.device_counters(),
+            gyro_calibration=dict(self.gyro_calibration),
+            lost=dict(self.lost) if self.lost is not None else None,
+        )
 
     def fault_counters(self) -> dict:
         """Watchdog trips per stream, stops, resumptions and error counters."""
@@ -423,13 +477,22 @@ class NavigationLoop:
         link = _link_counters(self.laser)
         if link is not None:
             crc = link.get("crc_errors", 0)
-        return {"scan_watchdog": self.trips["scan"], "gyro_watchdog": self.trips["gyro"],
-                "encoder_watchdog": self.trips["encoder"], "stops": self.stops,
-                "resumes": self.resumes, "cycle_errors": self.cycle_errors,
-                "command_errors": self.command_errors, "unusable_scans": self.unusable_scans,
-                "rejected_scans": self.rejected_scans, "stale_samples": self.stale_samples,
-                "backlog_scans_dropped": self.backlog_dropped, "reconnects": reconnects,
-                "lms_crc_errors": crc, "last_error": self.last_error}
+        return {
+            "scan_watchdog": self.trips["scan"],
+            "gyro_watchdog": self.trips["gyro"],
+            "encoder_watchdog": self.trips["encoder"],
+            "stops": self.stops,
+            "resumes": self.resumes,
+            "cycle_errors": self.cycle_errors,
+            "command_errors": self.command_errors,
+            "unusable_scans": self.unusable_scans,
+            "rejected_scans": self.rejected_scans,
+            "stale_samples": self.stale_samples,
+            "backlog_scans_dropped": self.backlog_dropped,
+            "reconnects": reconnects,
+            "lms_crc_errors": crc,
+            "last_error": self.last_error,
+        }
 
     def device_counters(self) -> dict:
         out = {}
@@ -468,19 +531,30 @@ class NavigationLoop:
             cause = f"port open, nothing valid arrives (last error: {reader.last_error})"
         else:
             cause = "port open, nothing valid arrives"
-        others = [DEVICE_OF[s][0] for s in STREAMS
-                  if s != stream and silent[s] > self._timeout(s)]
+        others = [DEVICE_OF[s][0] for s in STREAMS if s != stream and silent[s] > self._timeout(s)]
         port = getattr(dev, "port_name", None)
         where = f"{what}, {key} = {port}" if port else what
-        message = " ".join(f"{where}: lost, no {carries} for {silent[stream]:.1f} s "
-                           f"(limit {limit:g} s): {cause}".split())
+        message = " ".join(
+            f"{where}: lost, no {carries} for {silent[stream]:.1f} s (limit {limit:g} s): {cause}".split()
+        )
         if others:
             message += f"; also silent: {', '.join(others)}"
-        self.lost = {"device": name, "stream": stream, "silent_s": silent[stream], "cause": cause,
-                     "also_silent": others, "message": message}
+        self.lost = {
+            "device": name,
+            "stream": stream,
+            "silent_s": silent[stream],
+            "cause": cause,
+            "also_silent": others,
+            "message": message,
+        }
         self.last_error = message
-        self.events.append({"t": now - (self.t_start if self.t_start is not None else now),
-                            "event": "lost", "streams": sorted(lost)})
+        self.events.append(
+            {
+                "t": now - (self.t_start if self.t_start is not None else now),
+                "event": "lost",
+                "streams": sorted(lost),
+            }
+        )
         return True
 
     def _timeout(self, stream: str) -> float:
@@ -494,8 +568,9 @@ class NavigationLoop:
             s = self._scans_in.popleft()
             if s.t <= t0:
                 self.stale_samples += 1
-            elif s.ranges_m.shape != (beams,) or s.valid.shape != (beams,) \
-                    or s.reflectivity.shape != (beams,):
+            elif (
+                s.ranges_m.shape != (beams,) or s.valid.shape != (beams,) or s.reflectivity.shape != (beams,)
+            ):
                 self.rejected_scans += 1
             elif not s.usable:
                 self.unusable_scans += 1
@@ -505,8 +580,10 @@ class NavigationLoop:
                 self._last["scan"] = s.t
                 self._heard["scan"] = max(self._heard["scan"], s.arrived)
                 self._batch.append(s)
-        for queue_in, pending, stream in ((self._gyro_in, self._gyro, "gyro"),
-                                          (self._enc_in, self._enc, "encoder")):
+        for queue_in, pending, stream in (
+            (self._gyro_in, self._gyro, "gyro"),
+            (self._enc_in, self._enc, "encoder"),
+        ):
             while queue_in:
                 s = queue_in.popleft()
                 if s.t <= self._last[stream]:  # before the start, or out of order
@@ -524,7 +601,11 @@ class NavigationLoop:
         gyro, enc = self._gyro, self._enc
         self._gyro, self._enc = [], []
         if self.recorder is not None:  # the navigator gets what was recorded
-            gyro, enc, scans = self.recorder.gyro(gyro), self.recorder.encoders(enc), self.recorder.scans(scans)
+            gyro, enc, scans = (
+                self.recorder.gyro(gyro),
+                self.recorder.encoders(enc),
+                self.recorder.scans(scans),
+            )
         nav.drop_batch()
         for s in scans:
             nav.add_scan(s.t, s.ranges_m, s.reflectivity, s.valid)
@@ -550,8 +631,14 @@ class NavigationLoop:
         self.pose = diag.pose
         self.distance_to_goal_m = float(command.distance_to_goal_m)
         if decision.ended:
-            self.events.append({"t": self._clock() - self.t_start, "event": decision.ended,
-                                "streams": [], "why": decision.reason})
+            self.events.append(
+                {
+                    "t": self._clock() - self.t_start,
+                    "event": decision.ended,
+                    "streams": [],
+                    "why": decision.reason,
+                }
+            )
             self._send_stop(self._clock())
             t_write = self._clock()
             v, w = 0.0, 0.0
@@ -562,8 +649,9 @@ class NavigationLoop:
             t_write = self._clock()
         arrived = scans[-1].arrived  # latency: from the last scan's last byte
         self._last_latency_s = t_write - arrived
-        self.metrics.add_cycle(t_write - self.t_start, diag.pose, v, w, float(command.heading_rad),
-                               arrived, t_write, compute)
+        self.metrics.add_cycle(
+            t_write - self.t_start, diag.pose, v, w, float(command.heading_rad), arrived, t_write, compute
+        )
         return decision.ended
 
     def _send(self, v: float, w: float, emergency: bool = False) -> bool:
@@ -597,8 +685,10 @@ class NavigationLoop:
         silent = [(now - self._heard[s], s) for s in STREAMS if now - self._heard[s] > self._timeout(s)]
         if silent:  # the fault, and how long until the device counts as lost
             worst, stream = max(silent)
-            state = (f"FAULT no {','.join(sorted(s for _, s in silent))}: {DEVICE_OF[stream][0]} "
-                     f"silent {worst:.1f}/{self.watchdog.device_lost_s:g} s")
+            state = (
+                f"FAULT no {','.join(sorted(s for _, s in silent))}: {DEVICE_OF[stream][0]} "
+                f"silent {worst:.1f}/{self.watchdog.device_lost_s:g} s"
+            )
         elif self.t_start is None:
             state = "calibrating gyro"
         elif self._faulted:
@@ -609,29 +699,50 @@ class NavigationLoop:
             state = "driving"
         link = _link_counters(self.laser) or {}
         return Status(
-            t=now - t0, state=state,
-            scan_hz=self.rates["scan"].rate_hz(now), gyro_hz=self.rates["gyro"].rate_hz(now),
-            encoder_hz=self.rates["encoder"].rate_hz(now), cycle_ms=1e3 * self._last_cycle_s,
-            latency_ms=1e3 * self._last_latency_s, x=self.pose.x, y=self.pose.y, yaw=self.pose.yaw,
+            t=now - t0,
+            state=state,
+            scan_hz=self.rates["scan"].rate_hz(now),
+            gyro_hz=self.rates["gyro"].rate_hz(now),
+            encoder_hz=self.rates["encoder"].rate_hz(now),
+            cycle_ms=1e3 * self._last_cycle_s,
+            latency_ms=1e3 * self._last_latency_s,
+            x=self.pose.x,
+            y=self.pose.y,
+            yaw=self.pose.yaw,
             distance_m=self.distance_to_goal_m,
             # a command that did not reach the base: what it does is unknown
             v=self.last_command[0] if self._send_ok else math.nan,
             omega=self.last_command[1] if self._send_ok else math.nan,
             roll=self.pose.roll if self.t_start is not None else math.nan,
             pitch=self.pose.pitch if self.t_start is not None else math.nan,
-            faults={"scan": self.trips["scan"], "gyro": self.trips["gyro"],
-                    "encoder": self.trips["encoder"], "crc": link.get("crc_errors", 0),
-                    "reconnects": sum(r.reconnects for r in self.readers)})
+            faults={
+                "scan": self.trips["scan"],
+                "gyro": self.trips["gyro"],
+                "encoder": self.trips["encoder"],
+                "crc": link.get("crc_errors", 0),
+                "reconnects": sum(r.reconnects for r in self.readers),
+            },
+        )
 
     def _start_readers(self) -> None:
         lp = self.loop_params
-        specs = (("lms", self.laser, "read_scan", scan_sample, self.push_scan),
-                 ("gyro", self.gyro, "read", rate_sample, self.push_gyro),
-                 ("robot", self.base, "read_encoders", encoder_sample, self.push_encoder))
+        specs = (
+            ("lms", self.laser, "read_scan", scan_sample, self.push_scan),
+            ("gyro", self.gyro, "read", rate_sample, self.push_gyro),
+            ("robot", self.base, "read_encoders", encoder_sample, self.push_encoder),
+        )
         for name, dev, method, convert, sink in specs:
-            self.readers.append(DeviceReader(name, dev, getattr(dev, method), convert, sink,
-                                             read_timeout_s=lp.read_timeout_s,
-                                             reconnect_delay_s=lp.reconnect_delay_s).start())
+            self.readers.append(
+                DeviceReader(
+                    name,
+                    dev,
+                    getattr(dev, method),
+                    convert,
+                    sink,
+                    read_timeout_s=lp.read_timeout_s,
+                    reconnect_delay_s=lp.reconnect_delay_s,
+                ).start()
+            )
 
     def _shutdown(self) -> None:
         # motors first: v = ω = 0 before anything else can go wrong; a signal, an

@@ -22,19 +22,23 @@ import numpy as np
 #: Columns of trajectory.csv: time since the task start [s], the estimated pose in the
 #: navigation frame [m, rad], the command sent [m/s, rad/s], the chosen heading [rad], and
 #: the cycle's latency [s].
-TRAJECTORY_COLUMNS = ("t", "x", "y", "z", "roll", "pitch", "yaw", "v", "omega", "heading_cmd",
-                      "latency_s")
+TRAJECTORY_COLUMNS = ("t", "x", "y", "z", "roll", "pitch", "yaw", "v", "omega", "heading_cmd", "latency_s")
 
 
 def summary_stats(values: Sequence[float]) -> Dict[str, Optional[float]]:
     """count, mean, std, min, median, p99 and max of ``values`` (None when empty)."""
     a = np.asarray(values, dtype=np.float64)
     if a.size == 0:
-        return {"count": 0, "mean": None, "std": None, "min": None, "median": None,
-                "p99": None, "max": None}
-    return {"count": int(a.size), "mean": float(a.mean()), "std": float(a.std()),
-            "min": float(a.min()), "median": float(np.median(a)),
-            "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+        return {"count": 0, "mean": None, "std": None, "min": None, "median": None, "p99": None, "max": None}
+    return {
+        "count": int(a.size),
+        "mean": float(a.mean()),
+        "std": float(a.std()),
+        "min": float(a.min()),
+        "median": float(np.median(a)),
+        "p99": float(np.percentile(a, 99)),
+        "max": float(a.max()),
+    }
 
 
 class RunMetrics:
@@ -58,8 +62,17 @@ class RunMetrics:
         """The next cycle starts a new fault-free stretch (no period across the gap)."""
         self._last_write = None
 
-    def add_cycle(self, t_rel: float, pose, v: float, omega: float, heading: float,
-                  t_last_scan: float, t_write: float, compute_s: float) -> None:
+    def add_cycle(
+        self,
+        t_rel: float,
+        pose,
+        v: float,
+        omega: float,
+        heading: float,
+        t_last_scan: float,
+        t_write: float,
+        compute_s: float,
+    ) -> None:
         """Record one cycle.
 
         Parameters
@@ -83,8 +96,9 @@ class RunMetrics:
         if self._last_write is not None:
             self.periods_s.append(t_write - self._last_write)
         self._last_write = t_write
-        self.rows.append((t_rel, pose.x, pose.y, pose.z, pose.roll, pose.pitch, pose.yaw, v, omega,
-                          heading, latency))
+        self.rows.append(
+            (t_rel, pose.x, pose.y, pose.z, pose.roll, pose.pitch, pose.yaw, v, omega, heading, latency)
+        )
 
     def summary(self) -> dict:
         """Latency, period, jitter and compute-time statistics [s]."""

@@ -89,8 +89,9 @@ class TaskParams:
             raise ValueError("TaskParams.gyro_calibration_s: must lie in [0, 600]")
 
 
-def with_goal_margin(params: NavigationParams, task: TaskParams,
-                     goal_tolerance_m: Optional[float] = None) -> NavigationParams:
+def with_goal_margin(
+    params: NavigationParams, task: TaskParams, goal_tolerance_m: Optional[float] = None
+) -> NavigationParams:
     """``params`` with the steering's goal tolerance set to ``task.goal_margin`` × the
     task's tolerance (default ``params.steering.goal_tolerance_m``): what the navigator's
     cycle runs with."""
@@ -131,10 +132,16 @@ class Calibration:
     duration_s: float = 0.0
 
     def summary(self) -> dict:
-        return {"duration_s": self.duration_s, "samples": self.samples, "robot_moved": self.robot_moved,
-                "used": self.used, "bias_radps": [float(b) for b in self.bias_radps],
-                "gravity_samples": self.gravity_samples,
-                "start_roll_deg": math.degrees(self.roll_rad), "start_pitch_deg": math.degrees(self.pitch_rad)}
+        return {
+            "duration_s": self.duration_s,
+            "samples": self.samples,
+            "robot_moved": self.robot_moved,
+            "used": self.used,
+            "bias_radps": [float(b) for b in self.bias_radps],
+            "gravity_samples": self.gravity_samples,
+            "start_roll_deg": math.degrees(self.roll_rad),
+            "start_pitch_deg": math.degrees(self.pitch_rad),
+        }
 
 
 class Navigator:
@@ -155,13 +162,20 @@ class Navigator:
         tests and the ROS node; default: a new cycle with the navigator's parameters.
     """
 
-    def __init__(self, params: Optional[NavigationParams] = None, task: TaskParams = TaskParams(), *,
-                 goal_tolerance_m: Optional[float] = None, cycle: Any = None) -> None:
+    def __init__(
+        self,
+        params: Optional[NavigationParams] = None,
+        task: TaskParams = TaskParams(),
+        *,
+        goal_tolerance_m: Optional[float] = None,
+        cycle: Any = None,
+    ) -> None:
         if not isinstance(task, TaskParams):
             raise ValueError("task: expected a TaskParams")
         params = params if params is not None else NavigationParams()
-        self.goal_tolerance_m = params.steering.goal_tolerance_m if goal_tolerance_m is None \
-            else float(goal_tolerance_m)
+        self.goal_tolerance_m = (
+            params.steering.goal_tolerance_m if goal_tolerance_m is None else float(goal_tolerance_m)
+        )
         self.params = with_goal_margin(params, task, self.goal_tolerance_m)
         self.task = task
         self.cycle = cycle if cycle is not None else NavigationCycle(self.params)
@@ -283,11 +297,15 @@ class Navigator:
         self._gyro_t, self._gyro_w, self._enc_t, self._enc_lr = [], [], [], []
         self._k = 0
         command, diag = self.cycle.run(
-            self._times, self._ranges, self._refl, self._valid,
+            self._times,
+            self._ranges,
+            self._refl,
+            self._valid,
             gyro_t=np.concatenate(gyro_t) if gyro_t else None,
             gyro_rates=np.concatenate(gyro_w) if gyro_w else None,
             encoder_t=np.array(enc_t) if enc_t else None,
-            encoder_lr=np.array(enc_lr) if enc_lr else None)
+            encoder_lr=np.array(enc_lr) if enc_lr else None,
+        )
         self.cycles += 1
         if on_scans is not None:
             on_scans(self._times, self._ranges, self._refl, self._valid, self.cycle, self.frame)
@@ -307,9 +325,16 @@ class Navigator:
             self._blocked_since = None
         own = self.params.search.enabled or self.params.route.enabled
         if not own and t - self._best_t > task.give_up_s:
-            return Decision(command, diag, 0.0, 0.0, "gave_up",
-                            f"no progress of {task.progress_m:g} m for {task.give_up_s:g} s")
+            return Decision(
+                command,
+                diag,
+                0.0,
+                0.0,
+                "gave_up",
+                f"no progress of {task.progress_m:g} m for {task.give_up_s:g} s",
+            )
         if self._blocked_since is not None and t - self._blocked_since > task.blocked_give_up_s:
-            return Decision(command, diag, 0.0, 0.0, "gave_up",
-                            f"no free sector for {task.blocked_give_up_s:g} s")
+            return Decision(
+                command, diag, 0.0, 0.0, "gave_up", f"no free sector for {task.blocked_give_up_s:g} s"
+            )
         return Decision(command, diag, v, w)

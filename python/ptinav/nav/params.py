@@ -69,8 +69,15 @@ class RobotLimits:
         _check_fields(self, positive=[f.name for f in fields(self)])
         # the P3-DX's absolute maxima (ARIA p3dx-sh.p: 2200 mm/s, 500 °/s); the accelerations
         # far beyond what its motors give
-        _check_bounds(self, (("max_speed_mps", 0.0, 2.2), ("max_turn_rate_radps", 0.0, math.radians(500.0)),
-                             ("max_accel_mps2", 0.0, 20.0), ("max_turn_accel_radps2", 0.0, 100.0)))
+        _check_bounds(
+            self,
+            (
+                ("max_speed_mps", 0.0, 2.2),
+                ("max_turn_rate_radps", 0.0, math.radians(500.0)),
+                ("max_accel_mps2", 0.0, 20.0),
+                ("max_turn_accel_radps2", 0.0, 100.0),
+            ),
+        )
 
 
 @dataclass(frozen=True)
@@ -112,8 +119,10 @@ class WatchdogParams:
                 raise ValueError(f"WatchdogParams.{f.name}: at most 600 s, got {getattr(self, f.name)!r}")
         longest = max(self.scan_timeout_s, self.gyro_timeout_s, self.encoder_timeout_s)
         if not self.device_lost_s > longest:
-            raise ValueError(f"WatchdogParams.device_lost_s: must exceed every stream timeout "
-                             f"({longest!r} s), got {self.device_lost_s!r}")
+            raise ValueError(
+                f"WatchdogParams.device_lost_s: must exceed every stream timeout "
+                f"({longest!r} s), got {self.device_lost_s!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -139,9 +148,19 @@ class LoopParams:
     time_limit_s: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_fields(self, positive=("reconnect_delay_s", "read_timeout_s"),
-                      non_negative=("status_rate_hz", "time_limit_s"))
+        _check_fields(
+            self,
+            positive=("reconnect_delay_s", "read_timeout_s"),
+            non_negative=("status_rate_hz", "time_limit_s"),
+        )
         # each sizes the loop's work per second (status lines, wake-ups, reopen attempts)
         # or a run's length (and so its metrics)
-        _check_bounds(self, (("status_rate_hz", 0.0, 100.0), ("reconnect_delay_s", 0.01, 60.0),
-                             ("read_timeout_s", 0.001, 1.0), ("time_limit_s", 0.0, 1e6)))
+        _check_bounds(
+            self,
+            (
+                ("status_rate_hz", 0.0, 100.0),
+                ("reconnect_delay_s", 0.01, 60.0),
+                ("read_timeout_s", 0.001, 1.0),
+                ("time_limit_s", 0.0, 1e6),
+            ),
+        )

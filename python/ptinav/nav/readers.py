@@ -72,9 +72,17 @@ class DeviceReader:
         Pause before each attempt to reopen the device [s].
     """
 
-    def __init__(self, name: str, device: Any, read: Callable[[float], Any],
-                 convert: Callable[[Any], Any], sink: Callable[[Any], None], *,
-                 read_timeout_s: float = 0.05, reconnect_delay_s: float = 0.5) -> None:
+    def __init__(
+        self,
+        name: str,
+        device: Any,
+        read: Callable[[float], Any],
+        convert: Callable[[Any], Any],
+        sink: Callable[[Any], None],
+        *,
+        read_timeout_s: float = 0.05,
+        reconnect_delay_s: float = 0.5,
+    ) -> None:
         self.name = name
         self.device = device
         self._read = read
@@ -98,8 +106,7 @@ class DeviceReader:
     def start(self) -> "DeviceReader":
         if self._thread is None:
             self._stop.clear()
-            self._thread = threading.Thread(target=self._run, name=f"ptinav-{self.name}-reader",
-                                            daemon=True)
+            self._thread = threading.Thread(target=self._run, name=f"ptinav-{self.name}-reader", daemon=True)
             self._thread.start()
         return self
 
@@ -117,9 +124,16 @@ class DeviceReader:
     def counters(self) -> dict:
         """The reader's counters (samples, timeouts, rejected, restamped, errors,
         reconnects, reconnect_failures, last_error)."""
-        return {"samples": self.samples, "timeouts": self.timeouts, "rejected": self.rejected,
-                "restamped": self.restamped, "errors": self.errors, "reconnects": self.reconnects,
-                "reconnect_failures": self.reconnect_failures, "last_error": self.last_error}
+        return {
+            "samples": self.samples,
+            "timeouts": self.timeouts,
+            "rejected": self.rejected,
+            "restamped": self.restamped,
+            "errors": self.errors,
+            "reconnects": self.reconnects,
+            "reconnect_failures": self.reconnect_failures,
+            "last_error": self.last_error,
+        }
 
     # -- thread -------------------------------------------------------------------------
     def _run(self) -> None:

@@ -17,9 +17,9 @@ from ptinav.devices.errors import DeviceError
 from ptinav.devices.gyro import CrossbowVG700
 from ptinav.devices.lms200 import LMS200
 from ptinav.devices.p3dx import P3DX, VelocityLimits
-from ptinav.protocols.arcos import P3DXParams
 from ptinav.nav.loop import DEVICE_OF, LoopResult, NavigationLoop
 from ptinav.nav.status import StatusLine
+from ptinav.protocols.arcos import P3DXParams
 
 
 class StartupError(RuntimeError):
@@ -43,19 +43,33 @@ def open_devices(cfg, stack: ExitStack) -> Tuple[LMS200, CrossbowVG700, P3DX]:
         Naming the device, its key in the configuration and the driver's reason.
     """
     lim = cfg.limits
-    robot = P3DX(cfg.robot.port, VelocityLimits(lim.max_speed_mps, lim.max_turn_rate_radps),
-                 baudrate=cfg.robot.baud, params=P3DXParams(ticks_per_m=cfg.robot.ticks_per_m),
-                 pulse_period_s=cfg.robot.pulse_period_s)
-    gyro = CrossbowVG700(cfg.gyro.port, rate_range_dps=cfg.gyro.rate_range_dps,
-                         accel_range_g=cfg.gyro.accel_range_g, mode=cfg.gyro.mode)
-    laser = LMS200(cfg.lms.port, baudrate=cfg.lms.baud, reflectivity=cfg.lms.reflectivity,
-                   output_delay_s=float(cfg.lms.output_delay_s))
+    robot = P3DX(
+        cfg.robot.port,
+        VelocityLimits(lim.max_speed_mps, lim.max_turn_rate_radps),
+        baudrate=cfg.robot.baud,
+        params=P3DXParams(ticks_per_m=cfg.robot.ticks_per_m),
+        pulse_period_s=cfg.robot.pulse_period_s,
+    )
+    gyro = CrossbowVG700(
+        cfg.gyro.port,
+        rate_range_dps=cfg.gyro.rate_range_dps,
+        accel_range_g=cfg.gyro.accel_range_g,
+        mode=cfg.gyro.mode,
+    )
+    laser = LMS200(
+        cfg.lms.port,
+        baudrate=cfg.lms.baud,
+        reflectivity=cfg.lms.reflectivity,
+        output_delay_s=float(cfg.lms.output_delay_s),
+    )
     for stream, dev in (("encoder", robot), ("gyro", gyro), ("scan", laser)):
         _, what, key, _ = DEVICE_OF[stream]
         try:
             dev.open()
         except DeviceError as exc:
-            raise StartupError(_one_line(f"{what}, {key} = {getattr(dev, 'port_name', '?')}: {exc}")) from None
+            raise StartupError(
+                _one_line(f"{what}, {key} = {getattr(dev, 'port_name', '?')}: {exc}")
+            ) from None
         stack.callback(_close_quietly, dev)
     return laser, gyro, robot
 
@@ -67,8 +81,14 @@ def _close_quietly(dev) -> None:
         pass
 
 
-def run_on_robot(cfg, goal_xy: Tuple[float, float], out_dir: Optional[Path] = None,
-                 status: Optional[StatusLine] = None, live=None, recorder=None) -> LoopResult:
+def run_on_robot(
+    cfg,
+    goal_xy: Tuple[float, float],
+    out_dir: Optional[Path] = None,
+    status: Optional[StatusLine] = None,
+    live=None,
+    recorder=None,
+) -> LoopResult:
     """Open the devices of ``cfg``, drive to ``goal_xy`` (navigation frame) [m], write
     ``run_metrics.json`` and ``trajectory.csv`` into ``out_dir`` if given.
 
@@ -88,12 +108,24 @@ def run_on_robot(cfg, goal_xy: Tuple[float, float], out_dir: Optional[Path] = No
             from ptinav.core import NavigationCycle
             from ptinav.nav.navigator import with_goal_margin
 
-            cycle = live.wrap_cycle(NavigationCycle(with_goal_margin(cfg.navigation_params(), cfg.task_params())))
+            cycle = live.wrap_cycle(
+                NavigationCycle(with_goal_margin(cfg.navigation_params(), cfg.task_params()))
+            )
             robot = live.wrap_base(robot)
-        loop = NavigationLoop(laser, gyro, robot, goal_xy, params=cfg.navigation_params(),
-                              limits=cfg.robot_limits(), watchdog=cfg.watchdog_params(),
-                              loop=cfg.loop_params(), task=cfg.task_params(), status=status, cycle=cycle,
-                              recorder=recorder)
+        loop = NavigationLoop(
+            laser,
+            gyro,
+            robot,
+            goal_xy,
+            params=cfg.navigation_params(),
+            limits=cfg.robot_limits(),
+            watchdog=cfg.watchdog_params(),
+            loop=cfg.loop_params(),
+            task=cfg.task_params(),
+            status=status,
+            cycle=cycle,
+            recorder=recorder,
+        )
         result = loop.run()  # closes the devices (motors stopped first)
     if out_dir is not None:
         result.metrics.write(out_dir, extra=result.summary(loop.goal_xy))
@@ -110,12 +142,19 @@ def describe(result: LoopResult) -> str:
         return "n/a" if v is None or not math.isfinite(v) else f"{1e3 * v:.1f} ms"
 
     f = result.faults
-    how = {"reached": "reached the goal", "time_limit": "gave up at the time limit",
-           "gave_up": "gave up: the search is exhausted",
-           "device_lost": "stopped, device lost", "interrupted": "interrupted", "terminated": "terminated",
-           "stopped": "stopped"}.get(result.reason, result.reason)
-    return (f"{how} after {result.duration_s:.1f} s and {result.cycles} cycles, "
-            f"{result.distance_to_goal_m:.2f} m from the goal; latency median {ms(lat['median'])}, "
-            f"p99 {ms(lat['p99'])}; |jitter| median {ms(jit['median'])}, p99 {ms(jit['p99'])}; "
-            f"watchdog stops: scan {f['scan_watchdog']}, gyro {f['gyro_watchdog']}, "
-            f"encoder {f['encoder_watchdog']}; reconnects {f['reconnects']}")
+    how = {
+        "reached": "reached the goal",
+        "time_limit": "gave up at the time limit",
+        "gave_up": "gave up: the search is exhausted",
+        "device_lost": "stopped, device lost",
+        "interrupted": "interrupted",
+        "terminated": "terminated",
+        "stopped": "stopped",
+    }.get(result.reason, result.reason)
+    return (
+        f"{how} after {result.duration_s:.1f} s and {result.cycles} cycles, "
+        f"{result.distance_to_goal_m:.2f} m from the goal; latency median {ms(lat['median'])}, "
+        f"p99 {ms(lat['p99'])}; |jitter| median {ms(jit['median'])}, p99 {ms(jit['p99'])}; "
+        f"watchdog stops: scan {f['scan_watchdog']}, gyro {f['gyro_watchdog']}, "
+        f"encoder {f['encoder_watchdog']}; reconnects {f['reconnects']}"
+    )

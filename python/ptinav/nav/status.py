@@ -63,14 +63,16 @@ class Status:
 
     def line(self) -> str:
         f = self.faults
-        return (f"{self.t:7.1f} s  {self.state:<16s} scan {self.scan_hz:5.1f} Hz  gyro "
-                f"{self.gyro_hz:5.1f} Hz  enc {self.encoder_hz:4.1f} Hz  cycle {self.cycle_ms:5.1f} ms  "
-                f"lat {self.latency_ms:5.1f} ms  pose ({self.x:6.2f}, {self.y:6.2f}) "
-                f"{math.degrees(self.yaw) % 360.0:5.1f}°  roll {math.degrees(self.roll):+5.1f}° "
-                f"pitch {math.degrees(self.pitch):+5.1f}°  goal {self.distance_m:5.2f} m  "
-                f"v {self.v:+.2f} ω {self.omega:+.2f}  faults scan {f.get('scan', 0)} gyro "
-                f"{f.get('gyro', 0)} enc {f.get('encoder', 0)} crc {f.get('crc', 0)} "
-                f"reopen {f.get('reconnects', 0)}")
+        return (
+            f"{self.t:7.1f} s  {self.state:<16s} scan {self.scan_hz:5.1f} Hz  gyro "
+            f"{self.gyro_hz:5.1f} Hz  enc {self.encoder_hz:4.1f} Hz  cycle {self.cycle_ms:5.1f} ms  "
+            f"lat {self.latency_ms:5.1f} ms  pose ({self.x:6.2f}, {self.y:6.2f}) "
+            f"{math.degrees(self.yaw) % 360.0:5.1f}°  roll {math.degrees(self.roll):+5.1f}° "
+            f"pitch {math.degrees(self.pitch):+5.1f}°  goal {self.distance_m:5.2f} m  "
+            f"v {self.v:+.2f} ω {self.omega:+.2f}  faults scan {f.get('scan', 0)} gyro "
+            f"{f.get('gyro', 0)} enc {f.get('encoder', 0)} crc {f.get('crc', 0)} "
+            f"reopen {f.get('reconnects', 0)}"
+        )
 
 
 class StatusLine:

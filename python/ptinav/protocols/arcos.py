@@ -28,7 +28,7 @@ from typing import List, Optional, Tuple
 from ptinav import p3dx_geometry as geometry
 from ptinav.protocols.errors import ProtocolError
 
-HEADER = b"\xFA\xFB"
+HEADER = b"\xfa\xfb"
 MAX_PACKET = 200  #: largest packet in bytes, header to checksum (P3OM ch. 6; ARIA)
 MIN_COUNT = 3  #: a packet carries at least its type / command byte
 MAX_COUNT = MAX_PACKET - 3
@@ -114,9 +114,11 @@ def command_str(cmd: int, text: bytes) -> bytes:
 def vel2_command(left_mmps: float, right_mmps: float, vel2_divisor: float = 20.0) -> bytes:
     """VEL2: wheel speeds as two signed bytes in units of ``vel2_divisor`` mm/s, the left
     one high, the right one low, behind type 0x3B (ARIA ``com2Bytes``)."""
+
     def byte(v: float) -> int:
         q = int(round(v / vel2_divisor))
         return max(-128, min(127, q)) & 0xFF
+
     return build_packet(bytes((VEL2, ARG_POSITIVE, byte(right_mmps), byte(left_mmps))))
 
 
@@ -228,7 +230,7 @@ class ArcosParser:
             total = 3 + count
             if len(buf) < total:
                 break
-            payload = bytes(buf[3:total - 2])
+            payload = bytes(buf[3 : total - 2])
             if checksum(payload) != ((buf[total - 2] << 8) | buf[total - 1]):
                 c.checksum_errors += 1
                 self._drop(1)
@@ -290,9 +292,18 @@ class P3DXParams:
     sip_period_s: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("dist_conv_factor", "vel_conv_factor", "angle_conv_factor",
-                     "diff_conv_factor", "range_conv_factor", "vel2_divisor", "ticks_per_m",
-                     "wheel_diameter_m", "max_wheel_speed_mps", "sip_period_s"):
+        for name in (
+            "dist_conv_factor",
+            "vel_conv_factor",
+            "angle_conv_factor",
+            "diff_conv_factor",
+            "range_conv_factor",
+            "vel2_divisor",
+            "ticks_per_m",
+            "wheel_diameter_m",
+            "max_wheel_speed_mps",
+            "sip_period_s",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"P3DXParams.{name}: must be finite and positive, got {v}")
@@ -387,10 +398,14 @@ def build_sip(sip: Sip, params: P3DXParams = P3DXParams()) -> bytes:
 
     Fields that are None end the packet there (an older ARCOS sends fewer)."""
     p = bytearray((SIP_MOVING if sip.moving else SIP_STOPPED,))
-    p += struct.pack("<HHh", sip.x_raw & 0x7FFF, sip.y_raw & 0x7FFF,
-                     _i16(sip.theta_rad / params.angle_conv_factor))
-    p += struct.pack("<hh", _i16(sip.v_left_mps * 1000.0 / params.vel_conv_factor),
-                     _i16(sip.v_right_mps * 1000.0 / params.vel_conv_factor))
+    p += struct.pack(
+        "<HHh", sip.x_raw & 0x7FFF, sip.y_raw & 0x7FFF, _i16(sip.theta_rad / params.angle_conv_factor)
+    )
+    p += struct.pack(
+        "<hh",
+        _i16(sip.v_left_mps * 1000.0 / params.vel_conv_factor),
+        _i16(sip.v_right_mps * 1000.0 / params.vel_conv_factor),
+    )
     p.append(max(0, min(255, int(round(sip.battery_v * 10.0)))))
     p.append((int(sip.stall_left) | ((sip.bumpers_rear & 0x7F) << 1)) & 0xFF)
     p.append((int(sip.stall_right) | ((sip.bumpers_front & 0x7F) << 1)) & 0xFF)
@@ -417,8 +432,7 @@ def build_sip(sip: Sip, params: P3DXParams = P3DXParams()) -> bytes:
     return bytes(p)
 
 
-def parse_sip(payload: bytes, t_monotonic: float = float("nan"),
-              params: P3DXParams = P3DXParams()) -> Sip:
+def parse_sip(payload: bytes, t_monotonic: float = float("nan"), params: P3DXParams = P3DXParams()) -> Sip:
     """Decode a standard SIP payload (type byte 0x32/0x33 first).
 
     Raises
@@ -461,16 +475,35 @@ def parse_sip(payload: bytes, t_monotonic: float = float("nan"),
     rest = rest[2:] if len(rest) >= 2 else b""
     mm = params.dist_conv_factor / 1000.0
     return Sip(
-        t_monotonic=t_monotonic, moving=payload[0] == SIP_MOVING, x_raw=x_raw, y_raw=y_raw,
-        x_m=x_raw * mm, y_m=y_raw * mm, theta_rad=th * params.angle_conv_factor,
+        t_monotonic=t_monotonic,
+        moving=payload[0] == SIP_MOVING,
+        x_raw=x_raw,
+        y_raw=y_raw,
+        x_m=x_raw * mm,
+        y_m=y_raw * mm,
+        theta_rad=th * params.angle_conv_factor,
         v_left_mps=vl * params.vel_conv_factor / 1000.0,
-        v_right_mps=vr * params.vel_conv_factor / 1000.0, battery_v=battery / 10.0,
-        stall_left=bool(stall_lo & 1), stall_right=bool(stall_hi & 1),
-        bumpers_rear=stall_lo >> 1, bumpers_front=stall_hi >> 1,
-        control_rad=control * params.angle_conv_factor, flags=flags,
-        compass_deg=2.0 * compass, sonar=tuple(sonar), grip_state=tail5[0], anport=tail5[1],
-        analog=tail5[2], digin=tail5[3], digout=tail5[4], battery_x10_v=batt10,
-        charge_state=charge, rot_vel_radps=rotvel, fault_flags=faults, extra=bytes(rest))
+        v_right_mps=vr * params.vel_conv_factor / 1000.0,
+        battery_v=battery / 10.0,
+        stall_left=bool(stall_lo & 1),
+        stall_right=bool(stall_hi & 1),
+        bumpers_rear=stall_lo >> 1,
+        bumpers_front=stall_hi >> 1,
+        control_rad=control * params.angle_conv_factor,
+        flags=flags,
+        compass_deg=2.0 * compass,
+        sonar=tuple(sonar),
+        grip_state=tail5[0],
+        anport=tail5[1],
+        analog=tail5[2],
+        digin=tail5[3],
+        digout=tail5[4],
+        battery_x10_v=batt10,
+        charge_state=charge,
+        rot_vel_radps=rotvel,
+        fault_flags=faults,
+        extra=bytes(rest),
+    )
 
 
 def build_encoder_packet(left: int, right: int) -> bytes:
@@ -486,7 +519,7 @@ def parse_encoder_packet(payload: bytes) -> Tuple[int, int]:
 
 
 def _wrap32(v: int) -> int:
-    return ((int(v) + 2 ** 31) % 2 ** 32) - 2 ** 31
+    return ((int(v) + 2**31) % 2**32) - 2**31
 
 
 def encoder_increment(previous: int, current: int) -> int:
@@ -535,8 +568,9 @@ class EncoderPlausibility:
         gap = t - ref[2]
         cycles = max(1, round(gap / self.cycle_s)) if math.isfinite(gap) else 1
         bound = cycles * self.max_ticks_per_cycle
-        return (abs(encoder_increment(ref[0], left)) <= bound
-                and abs(encoder_increment(ref[1], right)) <= bound)
+        return (
+            abs(encoder_increment(ref[0], left)) <= bound and abs(encoder_increment(ref[1], right)) <= bound
+        )
 
     def check(self, left: int, right: int, t: float) -> Optional[Tuple[int, int]]:
         """The (left, right) counts to take increments from, or None to drop the packet
@@ -568,25 +602,73 @@ BAUD_CODES = {9600: 0, 19200: 1, 38400: 2, 57600: 3, 115200: 4}
 #: ``H`` / ``h`` a 16-bit and ``I`` a 32-bit little-endian integer. Units are ARCOS's:
 #: deg/s, deg/s², mm/s, mm/s², ms, 0.1 V.
 CONFIG_LAYOUT = (
-    ("robot_type", "s"), ("subtype", "s"), ("serial_number", "s"), ("four_mots", "B"),
-    ("rot_vel_top", "H"), ("trans_vel_top", "H"), ("rot_accel_top", "H"),
-    ("trans_accel_top", "H"), ("pwm_max", "H"), ("name", "s"), ("sip_cycle_ms", "B"),
-    ("host_baud", "B"), ("aux1_baud", "B"), ("has_gripper", "H"), ("front_sonar", "H"),
-    ("rear_sonar", "B"), ("low_battery_dv", "H"), ("rev_count", "H"), ("watchdog_ms", "H"),
-    ("p2mpacs", "B"), ("stall_val", "H"), ("stall_count", "H"), ("joy_vel", "H"),
-    ("joy_rvel", "H"), ("rot_vel_max", "H"), ("trans_vel_max", "H"), ("rot_accel", "H"),
-    ("rot_decel", "H"), ("rot_kp", "H"), ("rot_kv", "H"), ("rot_ki", "H"),
-    ("trans_accel", "H"), ("trans_decel", "H"), ("trans_kp", "H"), ("trans_kv", "H"),
-    ("trans_ki", "H"), ("front_bumps", "B"), ("rear_bumps", "B"), ("charger", "B"),
-    ("sonar_cycle_ms", "B"), ("autobaud", "B"), ("has_gyro", "B"), ("drift_factor", "h"),
-    ("aux2_baud", "B"), ("aux3_baud", "B"), ("ticks_mm", "H"), ("shutdown_dv", "H"),
-    ("firmware_version", "s"), ("gyro_cw", "H"), ("gyro_ccw", "H"),
-    ("kinematics_delay_ms", "B"), ("lat_vel_top", "H"), ("lat_accel_top", "H"),
-    ("lat_vel_max", "H"), ("lat_accel", "H"), ("lat_decel", "H"),
-    ("charge_threshold_dv", "H"), ("pdb_port", "B"), ("gyro_rate_limit", "H"),
-    ("high_temperature_shutdown", "b"), ("power_bits", "H"), ("battery_type", "B"),
-    ("soc_low", "H"), ("soc_shutdown", "H"), ("bootloader_version", "s"),
-    ("config_flags", "I"), ("gyro_fw_version", "h"),
+    ("robot_type", "s"),
+    ("subtype", "s"),
+    ("serial_number", "s"),
+    ("four_mots", "B"),
+    ("rot_vel_top", "H"),
+    ("trans_vel_top", "H"),
+    ("rot_accel_top", "H"),
+    ("trans_accel_top", "H"),
+    ("pwm_max", "H"),
+    ("name", "s"),
+    ("sip_cycle_ms", "B"),
+    ("host_baud", "B"),
+    ("aux1_baud", "B"),
+    ("has_gripper", "H"),
+    ("front_sonar", "H"),
+    ("rear_sonar", "B"),
+    ("low_battery_dv", "H"),
+    ("rev_count", "H"),
+    ("watchdog_ms", "H"),
+    ("p2mpacs", "B"),
+    ("stall_val", "H"),
+    ("stall_count", "H"),
+    ("joy_vel", "H"),
+    ("joy_rvel", "H"),
+    ("rot_vel_max", "H"),
+    ("trans_vel_max", "H"),
+    ("rot_accel", "H"),
+    ("rot_decel", "H"),
+    ("rot_kp", "H"),
+    ("rot_kv", "H"),
+    ("rot_ki", "H"),
+    ("trans_accel", "H"),
+    ("trans_decel", "H"),
+    ("trans_kp", "H"),
+    ("trans_kv", "H"),
+    ("trans_ki", "H"),
+    ("front_bumps", "B"),
+    ("rear_bumps", "B"),
+    ("charger", "B"),
+    ("sonar_cycle_ms", "B"),
+    ("autobaud", "B"),
+    ("has_gyro", "B"),
+    ("drift_factor", "h"),
+    ("aux2_baud", "B"),
+    ("aux3_baud", "B"),
+    ("ticks_mm", "H"),
+    ("shutdown_dv", "H"),
+    ("firmware_version", "s"),
+    ("gyro_cw", "H"),
+    ("gyro_ccw", "H"),
+    ("kinematics_delay_ms", "B"),
+    ("lat_vel_top", "H"),
+    ("lat_accel_top", "H"),
+    ("lat_vel_max", "H"),
+    ("lat_accel", "H"),
+    ("lat_decel", "H"),
+    ("charge_threshold_dv", "H"),
+    ("pdb_port", "B"),
+    ("gyro_rate_limit", "H"),
+    ("high_temperature_shutdown", "b"),
+    ("power_bits", "H"),
+    ("battery_type", "B"),
+    ("soc_low", "H"),
+    ("soc_shutdown", "H"),
+    ("bootloader_version", "s"),
+    ("config_flags", "I"),
+    ("gyro_fw_version", "h"),
 )
 
 
@@ -673,8 +755,7 @@ class ArcosConfig:
     gyro_fw_version: int = 0
 
 
-_INT_BOUNDS = {"B": (0, 0xFF), "b": (-128, 127), "H": (0, 0xFFFF), "h": (-32768, 32767),
-               "I": (0, 0xFFFFFFFF)}
+_INT_BOUNDS = {"B": (0, 0xFF), "b": (-128, 127), "H": (0, 0xFFFF), "h": (-32768, 32767), "I": (0, 0xFFFFFFFF)}
 
 
 def build_config_packet(cfg: ArcosConfig) -> bytes:

@@ -278,8 +278,9 @@ class TelegramParser:
         since those arrived after its last byte; stamps never decrease. 0: no correction.
     """
 
-    def __init__(self, addresses: Sequence[int] = (HOST_ADDRESS,), controls: bool = True,
-                 byte_time_s: float = 0.0) -> None:
+    def __init__(
+        self, addresses: Sequence[int] = (HOST_ADDRESS,), controls: bool = True, byte_time_s: float = 0.0
+    ) -> None:
         self._addresses = frozenset(int(a) for a in addresses)
         self.controls = bool(controls)
         self.byte_time_s = float(byte_time_s)
@@ -486,8 +487,9 @@ def range_reflectivity_request(start: int = 1, stop: int = 181) -> bytes:
 def variant_request(angle_deg: int, resolution_cdeg: int) -> bytes:
     """0x3B: scan angle [deg] and resolution [1/100 deg] (TL §7.16)."""
     if (angle_deg, resolution_cdeg) not in VARIANTS:
-        raise ValueError(f"angle_deg, resolution_cdeg: ({angle_deg}, {resolution_cdeg}) is not "
-                         f"one of {sorted(VARIANTS)}")
+        raise ValueError(
+            f"angle_deg, resolution_cdeg: ({angle_deg}, {resolution_cdeg}) is not one of {sorted(VARIANTS)}"
+        )
     return request(CMD_VARIANT, struct.pack("<HH", angle_deg, resolution_cdeg))
 
 
@@ -499,8 +501,7 @@ def variant_request(angle_deg: int, resolution_cdeg: int) -> bytes:
 STATUS_OK = 0x10
 
 
-def reply(command: int, data: bytes = b"", status: int = STATUS_OK,
-          address: int = HOST_ADDRESS) -> bytes:
+def reply(command: int, data: bytes = b"", status: int = STATUS_OK, address: int = HOST_ADDRESS) -> bytes:
     """An LMS→host reply telegram to ``command`` (command | 0x80, data, status)."""
     return build_telegram(bytes((command | REPLY_BIT,)) + bytes(data) + bytes((status,)), address)
 
@@ -566,14 +567,13 @@ class LmsStatus:
         b[self.OFF_ADDRESS] = self.address & 0xFF
         b[self.OFF_UNITS] = self.units & 0xFF
         b[self.OFF_LASER] = self.laser_mode & 0xFF
-        b[self.OFF_PROM:self.OFF_PROM + 7] = _ascii(self.prom_version.encode("ascii", "replace"), 7)
+        b[self.OFF_PROM : self.OFF_PROM + 7] = _ascii(self.prom_version.encode("ascii", "replace"), 7)
         return bytes(b)
 
     @classmethod
     def from_bytes(cls, data: bytes) -> "LmsStatus":
         if len(data) != STATUS_DATA_LEN:
-            raise ProtocolError(f"status reply: expected {STATUS_DATA_LEN} data bytes, "
-                                f"got {len(data)}")
+            raise ProtocolError(f"status reply: expected {STATUS_DATA_LEN} data bytes, got {len(data)}")
         words = {v: k for k, v in BAUD_WORDS.items()}
         (angle,) = struct.unpack_from("<H", data, cls.OFF_ANGLE)
         (res,) = struct.unpack_from("<H", data, cls.OFF_RESOLUTION)
@@ -591,7 +591,7 @@ class LmsStatus:
             address=data[cls.OFF_ADDRESS],
             units=data[cls.OFF_UNITS],
             laser_mode=data[cls.OFF_LASER],
-            prom_version=data[cls.OFF_PROM:cls.OFF_PROM + 7].decode("ascii", "replace"),
+            prom_version=data[cls.OFF_PROM : cls.OFF_PROM + 7].decode("ascii", "replace"),
             raw=bytes(data),
         )
 
@@ -625,8 +625,15 @@ class LmsConfig:
     rest: bytes = bytes(27)
 
     def to_bytes(self) -> bytes:
-        return (struct.pack("<HBBBBB", self.blanking, self.stop_threshold, self.peak_threshold,
-                            self.availability, self.measuring_mode, self.units) + bytes(self.rest))
+        return struct.pack(
+            "<HBBBBB",
+            self.blanking,
+            self.stop_threshold,
+            self.peak_threshold,
+            self.availability,
+            self.measuring_mode,
+            self.units,
+        ) + bytes(self.rest)
 
     @classmethod
     def from_bytes(cls, data: bytes) -> "LmsConfig":
@@ -703,9 +710,16 @@ def _indices(extra: bytes) -> Tuple[Optional[int], Optional[int]]:
     return None, None
 
 
-def encode_b0(codes, flags=None, *, units_mm: bool = True, partial: bool = False,
-              partial_index: int = 0, scan_index: Optional[int] = None,
-              telegram_index: Optional[int] = None) -> bytes:
+def encode_b0(
+    codes,
+    flags=None,
+    *,
+    units_mm: bool = True,
+    partial: bool = False,
+    partial_index: int = 0,
+    scan_index: Optional[int] = None,
+    telegram_index: Optional[int] = None,
+) -> bytes:
     """Data of a 0xB0 telegram (without command and status): count word, values, indices.
 
     The count word holds the number of values in bits 0–9, the partial-scan index in
@@ -732,20 +746,34 @@ def decode_b0(data: bytes, status: int = STATUS_OK) -> RawScan:
     n = word & 0x3FF
     extra = len(data) - 2 - 2 * n
     if not 0 <= extra <= 2:
-        raise ProtocolError(f"0xB0: count word says {n} values, but the telegram carries "
-                            f"{len(data) - 2} data bytes")
+        raise ProtocolError(
+            f"0xB0: count word says {n} values, but the telegram carries {len(data) - 2} data bytes"
+        )
     codes, flags = _values(data, 2, n)
     unit_bits = (word >> 14) & 0x3
-    scan_index, telegram_index = _indices(data[2 + 2 * n:])
-    return RawScan(codes=codes, flags=flags,
-                   units_mm=(unit_bits == 1) if unit_bits in (0, 1) else None,
-                   partial=bool(word & 0x2000), partial_index=(word >> 11) & 0x3,
-                   scan_index=scan_index, telegram_index=telegram_index, status=status)
+    scan_index, telegram_index = _indices(data[2 + 2 * n :])
+    return RawScan(
+        codes=codes,
+        flags=flags,
+        units_mm=(unit_bits == 1) if unit_bits in (0, 1) else None,
+        partial=bool(word & 0x2000),
+        partial_index=(word >> 11) & 0x3,
+        scan_index=scan_index,
+        telegram_index=telegram_index,
+        status=status,
+    )
 
 
-def encode_c4(codes, reflectivity, *, start: int = 1, stop: Optional[int] = None,
-              flags=None, scan_index: Optional[int] = None,
-              telegram_index: Optional[int] = 0) -> bytes:
+def encode_c4(
+    codes,
+    reflectivity,
+    *,
+    start: int = 1,
+    stop: Optional[int] = None,
+    flags=None,
+    scan_index: Optional[int] = None,
+    telegram_index: Optional[int] = 0,
+) -> bytes:
     """Data of a 0xC4 telegram: n_range u16, ranges, n_refl u16, start u16, stop u16,
     reflectivity bytes of values start … stop, then the index byte(s) (docs/devices.md)."""
     n = len(codes)
@@ -780,17 +808,27 @@ def decode_c4(data: bytes, status: int = STATUS_OK) -> RawScan:
     n_refl &= 0x3FF
     off += 6
     if n_refl != stop - start + 1 or start < 1 or stop > n:
-        raise ProtocolError(f"0xC4: reflectivity subrange {start} … {stop} does not fit "
-                            f"{n_refl} values of a {n}-value scan")
+        raise ProtocolError(
+            f"0xC4: reflectivity subrange {start} … {stop} does not fit {n_refl} values of a {n}-value scan"
+        )
     extra = len(data) - off - n_refl
     if not 0 <= extra <= 2:
-        raise ProtocolError(f"0xC4: {len(data) - off} bytes after the subrange header, "
-                            f"expected {n_refl} (+ up to 2 index bytes)")
+        raise ProtocolError(
+            f"0xC4: {len(data) - off} bytes after the subrange header, "
+            f"expected {n_refl} (+ up to 2 index bytes)"
+        )
     refl = np.frombuffer(data, dtype=np.uint8, count=n_refl, offset=off).copy()
-    scan_index, telegram_index = _indices(data[off + n_refl:])
-    return RawScan(codes=codes, flags=flags, reflectivity=refl, reflectivity_start=start,
-                   reflectivity_stop=stop, scan_index=scan_index,
-                   telegram_index=telegram_index, status=status)
+    scan_index, telegram_index = _indices(data[off + n_refl :])
+    return RawScan(
+        codes=codes,
+        flags=flags,
+        reflectivity=refl,
+        reflectivity_start=start,
+        reflectivity_stop=stop,
+        scan_index=scan_index,
+        telegram_index=telegram_index,
+        status=status,
+    )
 
 
 # --------------------------------------------------------------------------------------
@@ -826,8 +864,10 @@ def subrange_request(start: int, stop: int) -> bytes:
 def mean_subrange_request(n_scans: int, start: int, stop: int) -> bytes:
     """0x20 0x28 n start stop: continuous means of n scans over values start … stop (0xBF)."""
     if not MEAN_SCANS[0] <= int(n_scans) <= MEAN_SCANS[1] or not 1 <= start <= stop <= 0xFFFF:
-        raise ValueError(f"n_scans, start, stop: need n in {MEAN_SCANS[0]} … {MEAN_SCANS[1]} and "
-                         f"1 <= start <= stop, got {n_scans}, {start}, {stop}")
+        raise ValueError(
+            f"n_scans, start, stop: need n in {MEAN_SCANS[0]} … {MEAN_SCANS[1]} and "
+            f"1 <= start <= stop, got {n_scans}, {start}, {stop}"
+        )
     return mode_request(MODE_MEAN_SUBRANGE, bytes((int(n_scans),)) + struct.pack("<HH", start, stop))
 
 
@@ -933,9 +973,16 @@ class Scan:
     :meth:`ptinav.devices.lms200.LMS200.scan_time`); NaN if unknown."""
 
 
-def scan_from_raw(raw: RawScan, t_monotonic: float, *, angle_deg: int = 180,
-                  resolution_cdeg: int = 100, units_mm: bool = True,
-                  measuring_mode: int = 0, t_scan: float = float("nan")) -> Scan:
+def scan_from_raw(
+    raw: RawScan,
+    t_monotonic: float,
+    *,
+    angle_deg: int = 180,
+    resolution_cdeg: int = 100,
+    units_mm: bool = True,
+    measuring_mode: int = 0,
+    t_scan: float = float("nan"),
+) -> Scan:
     """Convert a :class:`RawScan` into a :class:`Scan` for the given variant.
 
     Raises
@@ -947,8 +994,10 @@ def scan_from_raw(raw: RawScan, t_monotonic: float, *, angle_deg: int = 180,
     if raw.partial:
         raise ProtocolError("partial scan (0xB0 partial-scan bit set)")
     if raw.codes.shape != (n,):
-        raise ProtocolError(f"scan of {raw.codes.shape[0]} values, the {angle_deg}°/"
-                            f"{resolution_cdeg / 100:g}° variant has {n}")
+        raise ProtocolError(
+            f"scan of {raw.codes.shape[0]} values, the {angle_deg}°/"
+            f"{resolution_cdeg / 100:g}° variant has {n}"
+        )
     mm = raw.units_mm if raw.units_mm is not None else units_mm
     valid = raw.codes < FIRST_CODE_VALUE
     if measuring_mode == 0:
@@ -958,11 +1007,19 @@ def scan_from_raw(raw: RawScan, t_monotonic: float, *, angle_deg: int = 180,
     refl = None
     if raw.reflectivity is not None:
         refl = np.zeros(n, dtype=np.uint8)
-        refl[raw.reflectivity_start - 1:raw.reflectivity_stop] = raw.reflectivity
-    return Scan(t_monotonic=t_monotonic, ranges_m=ranges, valid=valid, reflectivity=refl,
-                bearings_rad=bearings(angle_deg, resolution_cdeg), codes=raw.codes,
-                flags=raw.flags, telegram_index=raw.telegram_index, status=raw.status,
-                t_scan=t_scan)
+        refl[raw.reflectivity_start - 1 : raw.reflectivity_stop] = raw.reflectivity
+    return Scan(
+        t_monotonic=t_monotonic,
+        ranges_m=ranges,
+        valid=valid,
+        reflectivity=refl,
+        bearings_rad=bearings(angle_deg, resolution_cdeg),
+        codes=raw.codes,
+        flags=raw.flags,
+        telegram_index=raw.telegram_index,
+        status=raw.status,
+        t_scan=t_scan,
+    )
 
 
 def range_codes(ranges_m, *, units_mm: bool = True) -> np.ndarray:
@@ -1039,8 +1096,12 @@ class ScanPlausibility:
         r = np.asarray(ranges_m, dtype=np.float64)
         prev, acc = self._previous, self._accepted
         self._previous = r
-        if prev is not None and prev.shape == r.shape and self._jumps(r, prev) \
-                and (acc is prev or acc is None or acc.shape != r.shape or self._jumps(r, acc)):
+        if (
+            prev is not None
+            and prev.shape == r.shape
+            and self._jumps(r, prev)
+            and (acc is prev or acc is None or acc.shape != r.shape or self._jumps(r, acc))
+        ):
             self.counters.range_jump += 1
             return "range_jump"
         self._accepted = r
@@ -1068,7 +1129,8 @@ class ScanPlausibility:
             a, b = p[:-3], p[3:]
             line1 = a + (b - a) / 3.0
             line2 = a + 2.0 * (b - a) / 3.0
-            smooth2 = ((np.abs(p[1:-2] - line1) <= S) & (np.abs(p[2:-1] - line2) <= S)) \
-                | (~pv[:-3] & ~pv[1:-2] & ~pv[2:-1] & ~pv[3:])
+            smooth2 = ((np.abs(p[1:-2] - line1) <= S) & (np.abs(p[2:-1] - line2) <= S)) | (
+                ~pv[:-3] & ~pv[1:-2] & ~pv[2:-1] & ~pv[3:]
+            )
             two = changed[1:-2] & changed[2:-1] & calm[:-3] & calm[3:] & smooth2
         return bool(two.any())

@@ -39,7 +39,7 @@ from ptinav.protocols.errors import ProtocolError
 
 BAUDRATE = 38400
 HEADER = 0xFF
-FULL_SCALE = 2 ** 15 - 1  #: denominator of the conversions (VGM App. B §6.1)
+FULL_SCALE = 2**15 - 1  #: denominator of the conversions (VGM App. B §6.1)
 SCALED_LEN = 18  #: scaled-sensor-mode packet, header to checksum (VGM Table 3)
 ANGLE_LEN = 22  #: angle (VG) mode packet (VGM Table 3)
 VOLTAGE_LEN = 18  #: voltage-mode packet (VGM Table 3)
@@ -58,9 +58,11 @@ CMD_ERECTION_RATE = b"T"
 CMD_ZERO_BIAS, REPLY_ZERO_BIAS = b"z", b"Z"
 CMD_VERSION = b"v"
 CMD_SERIAL = b"S"
-MODE_COMMANDS = {"scaled": (CMD_SCALED_MODE, REPLY_SCALED_MODE),
-                 "angle": (CMD_ANGLE_MODE, REPLY_ANGLE_MODE),
-                 "voltage": (CMD_VOLTAGE_MODE, REPLY_VOLTAGE_MODE)}
+MODE_COMMANDS = {
+    "scaled": (CMD_SCALED_MODE, REPLY_SCALED_MODE),
+    "angle": (CMD_ANGLE_MODE, REPLY_ANGLE_MODE),
+    "voltage": (CMD_VOLTAGE_MODE, REPLY_VOLTAGE_MODE),
+}
 
 #: DMU axes (forward, right, down) into REP-103 body axes (forward, left, up)
 R_FRD_TO_FLU = np.diag([1.0, -1.0, -1.0])
@@ -271,8 +273,11 @@ class VgPacketParser:
 
     def _valid_front(self) -> bool:
         n = self.length
-        return (len(self._buf) >= n and self._buf[0] == HEADER
-                and checksum(self._buf[1:n - 1], self.modulus) == self._buf[n - 1])
+        return (
+            len(self._buf) >= n
+            and self._buf[0] == HEADER
+            and checksum(self._buf[1 : n - 1], self.modulus) == self._buf[n - 1]
+        )
 
     def _drop(self, n: int) -> None:
         self.counters.discarded_bytes += min(n, len(self._buf))
@@ -304,7 +309,7 @@ class VgPacketParser:
                 self._in_sync = False
             if len(buf) < n:
                 break
-            if checksum(buf[1:n - 1], self.modulus) != buf[n - 1]:
+            if checksum(buf[1 : n - 1], self.modulus) != buf[n - 1]:
                 self.counters.checksum_errors += 1
                 self._drop(1)
                 self._in_sync = False
@@ -356,8 +361,11 @@ class RatePlausibility:
             return "range"
         acc, prev = self._accepted, self._previous
         self._previous = w
-        if acc is not None and np.any(np.abs(w - acc) > self.max_step_dps) \
-                and (prev is acc or np.any(np.abs(w - prev) > self.max_step_dps)):
+        if (
+            acc is not None
+            and np.any(np.abs(w - acc) > self.max_step_dps)
+            and (prev is acc or np.any(np.abs(w - prev) > self.max_step_dps))
+        ):
             return "step"
         self._accepted = w
         return None

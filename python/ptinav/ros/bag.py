@@ -28,8 +28,13 @@ import numpy as np
 from ptinav.frames import xy_from_frame
 from ptinav.ros import codec
 
-TOPICS = {"scan": ("/scan", codec.LASER_SCAN), "imu": ("/imu", codec.IMU), "odom": ("/odom", codec.ODOMETRY),
-          "cmd_vel": ("/cmd_vel", codec.TWIST), "goal": ("/goal_pose", codec.POSE_STAMPED)}
+TOPICS = {
+    "scan": ("/scan", codec.LASER_SCAN),
+    "imu": ("/imu", codec.IMU),
+    "odom": ("/odom", codec.ODOMETRY),
+    "cmd_vel": ("/cmd_vel", codec.TWIST),
+    "goal": ("/goal_pose", codec.POSE_STAMPED),
+}
 
 
 class BagError(ValueError):
@@ -37,6 +42,7 @@ class BagError(ValueError):
 
 
 # --- parameters as JSON -----------------------------------------------------------------
+
 
 def params_to_json(params) -> str:
     return json.dumps(dataclasses.asdict(params))
@@ -68,6 +74,7 @@ def _rebuild(default, data):
 
 # --- recording ---------------------------------------------------------------------------
 
+
 class _BagWriter:
     """A rosbag2 MCAP being written: each sample goes in as its message and comes back
     decoded from the bytes written, which is what the navigator then gets (so a replay
@@ -96,8 +103,10 @@ class _BagWriter:
             self._writer.open()
         except (WriterError, OSError) as exc:
             raise BagError(f"{self.path}: cannot create the bag: {exc}") from None
-        self._conn = {k: self._writer.add_connection(topic, msgtype, typestore=codec.TYPESTORE)
-                      for k, (topic, msgtype) in TOPICS.items()}
+        self._conn = {
+            k: self._writer.add_connection(topic, msgtype, typestore=codec.TYPESTORE)
+            for k, (topic, msgtype) in TOPICS.items()
+        }
         self._wheels = codec.WheelOdometry(track_m, self.odom_frame, self.base_frame)
         self._travel = codec.OdometryTravel()
         self._last_log = -1
@@ -117,8 +126,9 @@ class _BagWriter:
         ts, ws = [], []
         for tg, w in zip(t, rates):
             ns = codec.seconds_to_ns(tg)
-            r = codec.decode_imu(codec.deserialize(self._write("imu", codec.encode_imu(ns, w, self.base_frame), ns),
-                                                   codec.IMU))
+            r = codec.decode_imu(
+                codec.deserialize(self._write("imu", codec.encode_imu(ns, w, self.base_frame), ns), codec.IMU)
+            )
             ts.append(r.t_monotonic)
             ws.append(r.rates_radps)
         return np.array(ts, dtype=float), np.array(ws, dtype=float).reshape(-1, 3)
@@ -153,10 +163,14 @@ class _BagWriter:
         x0, y0, _, yaw0 = self._travel.pose if self._travel.pose is not None else (0.0, 0.0, 0.0, 0.0)
         gx, gy = goal_xy
         self._write("goal", codec.encode_goal(ns, *xy_from_frame(gx, gy, x0, y0, yaw0), self.odom_frame), ns)
-        start = {"t_ns": ns, "log_ns": self._last_log, "t": repr(float(t)),
-                 "pose": [repr(float(v)) for v in (pose.x, pose.y, pose.z, pose.roll, pose.pitch, pose.yaw)],
-                 "goal": [repr(float(v)) for v in goal_xy],
-                 "gyro_bias": [repr(float(v)) for v in np.asarray(gyro_bias).reshape(3)]}
+        start = {
+            "t_ns": ns,
+            "log_ns": self._last_log,
+            "t": repr(float(t)),
+            "pose": [repr(float(v)) for v in (pose.x, pose.y, pose.z, pose.roll, pose.pitch, pose.yaw)],
+            "goal": [repr(float(v)) for v in goal_xy],
+            "gyro_bias": [repr(float(v)) for v in np.asarray(gyro_bias).reshape(3)],
+        }
         self._writer.set_custom_data("ptinav.start", json.dumps(start))
         # what the cycle runs with (the goal margin applied) and the task's rules
         self._writer.set_custom_data("ptinav.params", params_to_json(navigator.params))
@@ -183,9 +197,16 @@ class SimRecorder(_BagWriter):
         gt, gw = self._imu(step.gyro.t, step.gyro.rates)
         et, el = self._odom(enc_t, enc_inc)
         ns = codec.seconds_to_ns(t0)
-        msg = codec.encode_scan(ns, scan.ranges, scan.reflectivity, scan.valid, self.layout,
-                                time_increment_s=scan.beam_interval_s, scan_time_s=float(step.t - t0),
-                                frame_id=self.laser_frame)
+        msg = codec.encode_scan(
+            ns,
+            scan.ranges,
+            scan.reflectivity,
+            scan.valid,
+            self.layout,
+            time_increment_s=scan.beam_interval_s,
+            scan_time_s=float(step.t - t0),
+            frame_id=self.laser_frame,
+        )
         data = self._write("scan", msg, codec.seconds_to_ns(step.t))
         s = codec.decode_scan(codec.deserialize(data, codec.LASER_SCAN), self.layout)
         return s.t_scan, s.ranges_m, s.reflectivity, s.valid, gt, gw, et, el
@@ -210,8 +231,9 @@ class RunRecorder(_BagWriter):
         Time between two beams of a scan [s] (the LMS 200 at 1°: 1/(360 · 75) s).
     """
 
-    def __init__(self, path, scan_layout, track_m: float, beam_interval_s: float,
-                 frames=("odom", "base_link", "laser")) -> None:
+    def __init__(
+        self, path, scan_layout, track_m: float, beam_interval_s: float, frames=("odom", "base_link", "laser")
+    ) -> None:
         super().__init__(path, scan_layout, track_m, frames)
         self.beam_interval_s = float(beam_interval_s)
 
@@ -232,7 +254,9 @@ class RunRecorder(_BagWriter):
         from ptinav.nav.interfaces import EncoderSample
 
         t, d = self._odom([e.t for e in samples], [(e.d_left_m, e.d_right_m) for e in samples])
-        return [EncoderSample(float(ti), float(dl), float(dr)) for ti, (dl, dr) in zip(t.tolist(), d.tolist())]
+        return [
+            EncoderSample(float(ti), float(dl), float(dr)) for ti, (dl, dr) in zip(t.tolist(), d.tolist())
+        ]
 
     def scans(self, samples) -> list:
         """Scans (:class:`ptinav.nav.interfaces.ScanSample`, dated at their middle beam)
@@ -244,9 +268,16 @@ class RunRecorder(_BagWriter):
         sweep = (self.layout.beams - 1) * self.beam_interval_s
         for sc in samples:
             ns = codec.seconds_to_ns(sc.t - half)
-            msg = codec.encode_scan(ns, sc.ranges_m, sc.reflectivity, sc.valid, self.layout,
-                                    time_increment_s=self.beam_interval_s, scan_time_s=sweep,
-                                    frame_id=self.laser_frame)
+            msg = codec.encode_scan(
+                ns,
+                sc.ranges_m,
+                sc.reflectivity,
+                sc.valid,
+                self.layout,
+                time_increment_s=self.beam_interval_s,
+                scan_time_s=sweep,
+                frame_id=self.laser_frame,
+            )
             data = self._write("scan", msg, codec.seconds_to_ns(sc.arrived))
             d = codec.decode_scan(codec.deserialize(data, codec.LASER_SCAN), self.layout)
             out.append(ScanSample(d.t_scan, d.ranges_m, d.reflectivity, d.valid, sc.t_arrival))
@@ -254,6 +285,7 @@ class RunRecorder(_BagWriter):
 
 
 # --- reading ----------------------------------------------------------------------------
+
 
 class Bag:
     """An open rosbag2: :meth:`messages` in log-time order, ``custom_data``, ``topics``

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from typing import Optional, Tuple
 
 import numpy as np
-
 from rosbags.typesys import Stores, get_typestore
 
 from ptinav import frames
@@ -90,6 +89,7 @@ def deserialize(data, msgtype: str):
 
 # --- time -------------------------------------------------------------------------------
 
+
 def stamp_ns(header) -> int:
     """A header's stamp [ns]."""
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
@@ -141,6 +141,7 @@ def forward_axis(q) -> np.ndarray:
 
 # --- scans ------------------------------------------------------------------------------
 
+
 @dataclass(frozen=True, eq=False)
 class RosScan:
     """A decoded LaserScan in the form of :class:`ptinav.nav.interfaces.Laser` readings.
@@ -178,11 +179,15 @@ def decode_scan(msg, layout, t_arrival: Optional[float] = None) -> RosScan:
     if n != layout.beams:
         raise ValueError(f"LaserScan: {n} ranges, the parameters say scan.beams = {layout.beams}")
     if abs(float(msg.angle_min) - layout.first_bearing_rad) > 1e-4:
-        raise ValueError(f"LaserScan: angle_min {float(msg.angle_min):.6f} rad, the parameters say "
-                         f"scan.first_bearing_rad = {layout.first_bearing_rad:.6f}")
+        raise ValueError(
+            f"LaserScan: angle_min {float(msg.angle_min):.6f} rad, the parameters say "
+            f"scan.first_bearing_rad = {layout.first_bearing_rad:.6f}"
+        )
     if abs(float(msg.angle_increment) - layout.angular_step_rad) > 1e-4:
-        raise ValueError(f"LaserScan: angle_increment {float(msg.angle_increment):.6f} rad, the "
-                         f"parameters say scan.angular_step_rad = {layout.angular_step_rad:.6f}")
+        raise ValueError(
+            f"LaserScan: angle_increment {float(msg.angle_increment):.6f} rad, the "
+            f"parameters say scan.angular_step_rad = {layout.angular_step_rad:.6f}"
+        )
     inten = np.asarray(msg.intensities, dtype=np.float64)
     if inten.shape[0] == 0:
         refl = np.zeros(n)
@@ -200,20 +205,36 @@ def decode_scan(msg, layout, t_arrival: Optional[float] = None) -> RosScan:
     return RosScan(t_arrival if t_arrival is not None else t0, t_mid, ranges, valid, refl, ns)
 
 
-def encode_scan(ns: int, ranges, reflectivity, valid, layout, *, time_increment_s: float,
-                scan_time_s: float, range_min_m: float = 0.0, range_max_m: float = 8.183,
-                frame_id: str = "laser"):
+def encode_scan(
+    ns: int,
+    ranges,
+    reflectivity,
+    valid,
+    layout,
+    *,
+    time_increment_s: float,
+    scan_time_s: float,
+    range_min_m: float = 0.0,
+    range_max_m: float = 8.183,
+    frame_id: str = "laser",
+):
     """A LaserScan of one scan stamped ``ns`` (its first beam) [ns]; invalid values are
     +inf (no return, REP-117); the reflectivity goes into ``intensities``."""
     r = np.asarray(ranges, dtype=np.float64)
     v = np.asarray(valid, dtype=bool)
     out = np.where(v, r, np.inf).astype(np.float32)
     return LaserScan(
-        header=header(ns, frame_id), angle_min=float(layout.first_bearing_rad),
+        header=header(ns, frame_id),
+        angle_min=float(layout.first_bearing_rad),
         angle_max=float(layout.first_bearing_rad + (layout.beams - 1) * layout.angular_step_rad),
-        angle_increment=float(layout.angular_step_rad), time_increment=float(time_increment_s),
-        scan_time=float(scan_time_s), range_min=float(range_min_m), range_max=float(range_max_m),
-        ranges=out, intensities=np.asarray(reflectivity, dtype=np.float32))
+        angle_increment=float(layout.angular_step_rad),
+        time_increment=float(time_increment_s),
+        scan_time=float(scan_time_s),
+        range_min=float(range_min_m),
+        range_max=float(range_max_m),
+        ranges=out,
+        intensities=np.asarray(reflectivity, dtype=np.float32),
+    )
 
 
 # --- IMU --------------------------------------------------------------------------------
@@ -246,7 +267,11 @@ def decode_imu(msg) -> RosRates:
     cov = msg.linear_acceleration_covariance
     if len(cov) and float(cov[0]) != -1.0:
         a = msg.linear_acceleration
-        gravity = (-float(a.x) / STANDARD_GRAVITY, -float(a.y) / STANDARD_GRAVITY, -float(a.z) / STANDARD_GRAVITY)
+        gravity = (
+            -float(a.x) / STANDARD_GRAVITY,
+            -float(a.y) / STANDARD_GRAVITY,
+            -float(a.z) / STANDARD_GRAVITY,
+        )
     return RosRates(ns_to_seconds(ns), (float(w.x), float(w.y), float(w.z)), ns, gravity)
 
 
@@ -261,13 +286,19 @@ def encode_imu(ns: int, rates, frame_id: str = "base_link", gravity=None):
     else:
         gx, gy, gz = (-float(v) * STANDARD_GRAVITY for v in gravity)
         acc, acc_cov = Vector3(x=gx, y=gy, z=gz), _COV9.copy()
-    return Imu(header=header(ns, frame_id), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
-               orientation_covariance=_NO_ORIENTATION.copy(),
-               angular_velocity=Vector3(x=wx, y=wy, z=wz), angular_velocity_covariance=_COV9.copy(),
-               linear_acceleration=acc, linear_acceleration_covariance=acc_cov)
+    return Imu(
+        header=header(ns, frame_id),
+        orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0),
+        orientation_covariance=_NO_ORIENTATION.copy(),
+        angular_velocity=Vector3(x=wx, y=wy, z=wz),
+        angular_velocity_covariance=_COV9.copy(),
+        linear_acceleration=acc,
+        linear_acceleration_covariance=acc_cov,
+    )
 
 
 # --- odometry ---------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class RosTravel:
@@ -343,19 +374,25 @@ class WheelOdometry:
         v = ds / dt_s if dt_s > 0 else 0.0
         w = dyaw / dt_s if dt_s > 0 else 0.0
         return Odometry(
-            header=header(ns, self.odom_frame), child_frame_id=self.base_frame,
-            pose=PoseWithCovariance(pose=Pose(position=Point(x=self.x, y=self.y, z=0.0),
-                                              orientation=quaternion_from_yaw(self.yaw)),
-                                    covariance=_COV36.copy()),
-            twist=TwistWithCovariance(twist=Twist(linear=Vector3(x=v, y=0.0, z=0.0),
-                                                  angular=Vector3(x=0.0, y=0.0, z=w)),
-                                      covariance=_COV36.copy()))
+            header=header(ns, self.odom_frame),
+            child_frame_id=self.base_frame,
+            pose=PoseWithCovariance(
+                pose=Pose(
+                    position=Point(x=self.x, y=self.y, z=0.0), orientation=quaternion_from_yaw(self.yaw)
+                ),
+                covariance=_COV36.copy(),
+            ),
+            twist=TwistWithCovariance(
+                twist=Twist(linear=Vector3(x=v, y=0.0, z=0.0), angular=Vector3(x=0.0, y=0.0, z=w)),
+                covariance=_COV36.copy(),
+            ),
+        )
 
 
 # --- commands and goals -----------------------------------------------------------------
 
-def encode_twist(v: float, omega: float, *, stamped: bool = False, ns: int = 0,
-                 frame_id: str = "base_link"):
+
+def encode_twist(v: float, omega: float, *, stamped: bool = False, ns: int = 0, frame_id: str = "base_link"):
     """cmd_vel: Twist, or TwistStamped stamped ``ns`` in ``frame_id``."""
     t = Twist(linear=Vector3(x=float(v), y=0.0, z=0.0), angular=Vector3(x=0.0, y=0.0, z=float(omega)))
     if stamped:
@@ -389,24 +426,39 @@ def decode_goal(msg) -> Goal:
 
 
 def encode_goal(ns: int, x: float, y: float, frame_id: str = "odom", yaw: float = 0.0):
-    return PoseStamped(header=header(ns, frame_id),
-                       pose=Pose(position=Point(x=float(x), y=float(y), z=0.0),
-                                 orientation=quaternion_from_yaw(yaw)))
+    return PoseStamped(
+        header=header(ns, frame_id),
+        pose=Pose(position=Point(x=float(x), y=float(y), z=0.0), orientation=quaternion_from_yaw(yaw)),
+    )
 
 
 # --- outputs ----------------------------------------------------------------------------
 
-def encode_occupancy(ns: int, values: np.ndarray, cell_m: float, origin_xy: Tuple[float, float],
-                     origin_yaw: float, frame_id: str = "odom"):
+
+def encode_occupancy(
+    ns: int,
+    values: np.ndarray,
+    cell_m: float,
+    origin_xy: Tuple[float, float],
+    origin_yaw: float,
+    frame_id: str = "odom",
+):
     """An OccupancyGrid of ``values`` (int8, rows +y, columns +x; −1 unknown, 0 … 100),
     its cell (0, 0)'s outer corner at ``origin_xy`` [m] with the grid's x axis at
     ``origin_yaw`` [rad] in ``frame_id``."""
     v = np.ascontiguousarray(values, dtype=np.int8)
     rows, cols = v.shape
     stamp = time_msg(ns)
-    info = MapMetaData(map_load_time=stamp, resolution=float(cell_m), width=cols, height=rows,
-                       origin=Pose(position=Point(x=float(origin_xy[0]), y=float(origin_xy[1]), z=0.0),
-                                   orientation=quaternion_from_yaw(origin_yaw)))
+    info = MapMetaData(
+        map_load_time=stamp,
+        resolution=float(cell_m),
+        width=cols,
+        height=rows,
+        origin=Pose(
+            position=Point(x=float(origin_xy[0]), y=float(origin_xy[1]), z=0.0),
+            orientation=quaternion_from_yaw(origin_yaw),
+        ),
+    )
     return OccupancyGrid(header=header(ns, frame_id), info=info, data=v.reshape(-1))
 
 
@@ -422,9 +474,17 @@ def encode_cloud(ns: int, xyz: np.ndarray, frame_id: str = "odom"):
     """A PointCloud2 of float32 x, y, z points (the elevation map's cell centres)."""
     pts = np.ascontiguousarray(xyz, dtype=np.float32).reshape(-1, 3)
     fields = [PointField(name=n, offset=4 * k, datatype=_FLOAT32, count=1) for k, n in enumerate("xyz")]
-    return PointCloud2(header=header(ns, frame_id), height=1, width=pts.shape[0], fields=fields,
-                       is_bigendian=False, point_step=12, row_step=12 * pts.shape[0],
-                       data=pts.view(np.uint8).reshape(-1), is_dense=True)
+    return PointCloud2(
+        header=header(ns, frame_id),
+        height=1,
+        width=pts.shape[0],
+        fields=fields,
+        is_bigendian=False,
+        point_step=12,
+        row_step=12 * pts.shape[0],
+        data=pts.view(np.uint8).reshape(-1),
+        is_dense=True,
+    )
 
 
 def decode_cloud(msg) -> np.ndarray:
@@ -441,20 +501,44 @@ def _color(r, g, b, a=1.0):
 
 def _marker(ns_stamp, frame_id, ns_name, mtype, points, colors, width, action=_ADD):
     zero = Point(x=0.0, y=0.0, z=0.0)
-    return Marker(header=header(ns_stamp, frame_id), ns=ns_name, id=0, type=mtype, action=action,
-                  pose=Pose(position=zero, orientation=quaternion_from_yaw(0.0)),
-                  scale=Vector3(x=float(width), y=0.0, z=0.0), color=_color(1, 1, 1),
-                  lifetime=Duration(sec=0, nanosec=0), frame_locked=False, points=points, colors=colors,
-                  texture_resource="", texture=_T["sensor_msgs/msg/CompressedImage"](
-                      header=header(0, ""), format="", data=np.zeros(0, dtype=np.uint8)),
-                  uv_coordinates=[], text="", mesh_resource="",
-                  mesh_file=_T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, dtype=np.uint8)),
-                  mesh_use_embedded_materials=False)
+    return Marker(
+        header=header(ns_stamp, frame_id),
+        ns=ns_name,
+        id=0,
+        type=mtype,
+        action=action,
+        pose=Pose(position=zero, orientation=quaternion_from_yaw(0.0)),
+        scale=Vector3(x=float(width), y=0.0, z=0.0),
+        color=_color(1, 1, 1),
+        lifetime=Duration(sec=0, nanosec=0),
+        frame_locked=False,
+        points=points,
+        colors=colors,
+        texture_resource="",
+        texture=_T["sensor_msgs/msg/CompressedImage"](
+            header=header(0, ""), format="", data=np.zeros(0, dtype=np.uint8)
+        ),
+        uv_coordinates=[],
+        text="",
+        mesh_resource="",
+        mesh_file=_T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, dtype=np.uint8)),
+        mesh_use_embedded_materials=False,
+    )
 
 
-def encode_histogram_markers(ns: int, histogram: np.ndarray, blocked: np.ndarray, valleys, winning: int,
-                             heading_rad: float, yaw_rad: float, *, radius_m: float = 0.5, scale_m: float = 1.0,
-                             frame_id: str = "base_link"):
+def encode_histogram_markers(
+    ns: int,
+    histogram: np.ndarray,
+    blocked: np.ndarray,
+    valleys,
+    winning: int,
+    heading_rad: float,
+    yaw_rad: float,
+    *,
+    radius_m: float = 0.5,
+    scale_m: float = 1.0,
+    frame_id: str = "base_link",
+):
     """The PTI histogram as a MarkerArray around the robot (``base_link``): one radial
     line per sector, of length radius + scale·h/max(h) (grey free, red blocked), the
     winning valley's arc in green, and the chosen heading as a blue line. Sector k spans
@@ -473,8 +557,10 @@ def encode_histogram_markers(ns: int, histogram: np.ndarray, blocked: np.ndarray
         pts += [Point(x=radius_m * c, y=radius_m * s, z=0.0), Point(x=r1 * c, y=r1 * s, z=0.0)]
         col = _color(0.9, 0.1, 0.1) if b[k] else _color(0.6, 0.6, 0.6)
         cols += [col, col]
-    markers = [_marker(ns, frame_id, "", _LINE_LIST, [], [], 0.0, action=_DELETEALL),
-               _marker(ns, frame_id, "pti_histogram", _LINE_LIST, pts, cols, 0.02)]
+    markers = [
+        _marker(ns, frame_id, "", _LINE_LIST, [], [], 0.0, action=_DELETEALL),
+        _marker(ns, frame_id, "pti_histogram", _LINE_LIST, pts, cols, 0.02),
+    ]
     arc = []
     if 0 <= winning < len(valleys):
         k0, k1 = valleys[winning]
@@ -485,23 +571,36 @@ def encode_histogram_markers(ns: int, histogram: np.ndarray, blocked: np.ndarray
             if k == k1 or len(arc) > n:
                 break
             k = (k + 1) % n
-    markers.append(_marker(ns, frame_id, "pti_valley", _LINE_STRIP, arc, [_color(0.1, 0.8, 0.1)] * len(arc), 0.04))
+    markers.append(
+        _marker(ns, frame_id, "pti_valley", _LINE_STRIP, arc, [_color(0.1, 0.8, 0.1)] * len(arc), 0.04)
+    )
     hx, hy = math.cos(heading_rad - yaw_rad), math.sin(heading_rad - yaw_rad)
     tip = radius_m + scale_m
-    markers.append(_marker(ns, frame_id, "pti_heading", _LINE_LIST,
-                           [Point(x=0.0, y=0.0, z=0.0), Point(x=tip * hx, y=tip * hy, z=0.0)],
-                           [_color(0.1, 0.3, 1.0)] * 2, 0.03))
+    markers.append(
+        _marker(
+            ns,
+            frame_id,
+            "pti_heading",
+            _LINE_LIST,
+            [Point(x=0.0, y=0.0, z=0.0), Point(x=tip * hx, y=tip * hy, z=0.0)],
+            [_color(0.1, 0.3, 1.0)] * 2,
+            0.03,
+        )
+    )
     return MarkerArray(markers=markers)
 
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 
 
-def encode_diagnostics(ns: int, name: str, level: int, message: str, values: dict, hardware_id: str = "ptinav"):
+def encode_diagnostics(
+    ns: int, name: str, level: int, message: str, values: dict, hardware_id: str = "ptinav"
+):
     """A DiagnosticArray of one status whose key/values are ``values`` (as text)."""
     kv = [KeyValue(key=str(k), value=_text(v)) for k, v in values.items()]
-    status = DiagnosticStatus(level=int(level), name=name,
-                              message=message, hardware_id=hardware_id, values=kv)
+    status = DiagnosticStatus(
+        level=int(level), name=name, message=message, hardware_id=hardware_id, values=kv
+    )
     return DiagnosticArray(header=header(ns, ""), status=[status])
 
 

@@ -180,8 +180,12 @@ class RosBase:
         The node's clock [s].
     """
 
-    def __init__(self, publish: Callable[[float, float, Optional[int]], None], clock: Callable[[], float],
-                 depth: int = 100) -> None:
+    def __init__(
+        self,
+        publish: Callable[[float, float, Optional[int]], None],
+        clock: Callable[[], float],
+        depth: int = 100,
+    ) -> None:
         self._publish, self._clock = publish, clock
         self._inbox = _Inbox(depth)
         self._travel = codec.OdometryTravel()
@@ -205,7 +209,12 @@ class RosBase:
         try:
             msg = codec.deserialize(data, codec.ODOMETRY)
             p = msg.pose.pose
-            pose = (float(p.position.x), float(p.position.y), float(p.position.z), codec.yaw_of(p.orientation))
+            pose = (
+                float(p.position.x),
+                float(p.position.y),
+                float(p.position.z),
+                codec.yaw_of(p.orientation),
+            )
         except (ValueError, AttributeError) as exc:
             self._inbox.reject(str(exc))
             return

@@ -39,8 +39,13 @@ def map_grid(cells: dict, cell_m: float, pad: int) -> dict:
     i = np.asarray(cells["i"], dtype=np.int64)
     j = np.asarray(cells["j"], dtype=np.int64)
     if i.size == 0:
-        return {"elevation": np.zeros((0, 0)), "seen": np.zeros((0, 0), bool), "i0": 0, "j0": 0,
-                "cell_m": float(cell_m)}
+        return {
+            "elevation": np.zeros((0, 0)),
+            "seen": np.zeros((0, 0), bool),
+            "i0": 0,
+            "j0": 0,
+            "cell_m": float(cell_m),
+        }
     i0, j0 = int(i.min()) - pad, int(j.min()) - pad
     cols, rows = int(i.max()) - i0 + 1 + pad, int(j.max()) - j0 + 1 + pad
     elev = np.full((rows, cols), np.nan)
@@ -67,8 +72,9 @@ def traversability_values(grid: dict, params) -> np.ndarray:
         best = s if best is None else np.fmin(best, s)
         if conventional:  # yaw-free: one heading says all
             break
-    rough = traversability(h, seen, cs, 0.0, params=replace(
-        tp, patch_half_size=cl.roughness_patch_half_size, f1=0.0, f2=1.0))  # σ/N [mm²]
+    rough = traversability(
+        h, seen, cs, 0.0, params=replace(tp, patch_half_size=cl.roughness_patch_half_size, f1=0.0, f2=1.0)
+    )  # σ/N [mm²]
     out = np.full(elev.shape, UNKNOWN, dtype=np.int8)
     known = np.isfinite(best)
     with np.errstate(invalid="ignore"):
@@ -83,5 +89,6 @@ def elevation_points(grid: dict) -> np.ndarray:
     """Centres (x, y, elevation) of the seen cells, in the map's frame [m]."""
     rows, cols = np.nonzero(grid["seen"])
     cs = grid["cell_m"]
-    return np.column_stack([(cols + grid["i0"]) * cs, (rows + grid["j0"]) * cs,
-                            grid["elevation"][rows, cols]]).astype(np.float64)
+    return np.column_stack(
+        [(cols + grid["i0"]) * cs, (rows + grid["j0"]) * cs, grid["elevation"][rows, cols]]
+    ).astype(np.float64)

@@ -28,7 +28,6 @@ import threading
 from typing import Callable, List, Optional, Tuple
 
 import numpy as np
-
 import rclpy
 import rclpy.duration
 from rclpy.executors import SingleThreadedExecutor
@@ -53,9 +52,12 @@ def message_class(msgtype: str):
 
 
 def _sensor_qos(depth: int, reliable: bool) -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.VOLATILE,
+    )
 
 
 class _TaskCycle:
@@ -100,9 +102,17 @@ class _TaskCycle:
         node.base.next_stamp_ns = node.laser.stamp_of(float(scan_times[-1]))
         try:  # the outputs must never stop the robot
             now = node.now()
-            node.offer_output("markers", (diag.histogram.copy(), np.asarray(command.blocked_sectors).copy(),
-                                          tuple(command.valleys), int(command.winning_valley),
-                                          float(command.heading_rad), float(diag.pose.yaw)))
+            node.offer_output(
+                "markers",
+                (
+                    diag.histogram.copy(),
+                    np.asarray(command.blocked_sectors).copy(),
+                    tuple(command.valleys),
+                    int(command.winning_valley),
+                    float(command.heading_rad),
+                    float(diag.pose.yaw),
+                ),
+            )
             if now - self._last_map >= node.params.ros.map_period_s:
                 self._last_map = now
                 node.offer_output("map", (self._inner.map_cells(), self.origin))
@@ -129,12 +139,20 @@ class PtinavNode:
         Where one-line messages go (default: the node's logger).
     """
 
-    def __init__(self, params: NodeParams, *, context=None, name: str = "ptinav",
-                 status: Optional[StatusLine] = None, log: Optional[Callable[[str], None]] = None) -> None:
+    def __init__(
+        self,
+        params: NodeParams,
+        *,
+        context=None,
+        name: str = "ptinav",
+        status: Optional[StatusLine] = None,
+        log: Optional[Callable[[str], None]] = None,
+    ) -> None:
         self.params = params
         rp = params.ros
-        self.node = Node(name, context=context,
-                         parameter_overrides=[Parameter("use_sim_time", value=params.use_sim_time)])
+        self.node = Node(
+            name, context=context, parameter_overrides=[Parameter("use_sim_time", value=params.use_sim_time)]
+        )
         self._clock = self.node.get_clock()
         self._log = log if log is not None else (lambda line: self.node.get_logger().info(line))
         self.nav_params = params.config.navigation_params()
@@ -155,25 +173,48 @@ class PtinavNode:
 
         reliable = rp.sensor_qos == "reliable"
         n = self.node
-        n.create_subscription(message_class(codec.LASER_SCAN), rp.scan_topic, self.laser.offer,
-                              _sensor_qos(rp.queue_depth, reliable), raw=True)
-        n.create_subscription(message_class(codec.IMU), rp.imu_topic, self.gyro.offer,
-                              _sensor_qos(max(rp.queue_depth, 100), reliable), raw=True)
-        n.create_subscription(message_class(codec.ODOMETRY), rp.odom_topic, self.base.offer_odometry,
-                              _sensor_qos(max(rp.queue_depth, 100), reliable), raw=True)
+        n.create_subscription(
+            message_class(codec.LASER_SCAN),
+            rp.scan_topic,
+            self.laser.offer,
+            _sensor_qos(rp.queue_depth, reliable),
+            raw=True,
+        )
+        n.create_subscription(
+            message_class(codec.IMU),
+            rp.imu_topic,
+            self.gyro.offer,
+            _sensor_qos(max(rp.queue_depth, 100), reliable),
+            raw=True,
+        )
+        n.create_subscription(
+            message_class(codec.ODOMETRY),
+            rp.odom_topic,
+            self.base.offer_odometry,
+            _sensor_qos(max(rp.queue_depth, 100), reliable),
+            raw=True,
+        )
         n.create_subscription(message_class(codec.POSE_STAMPED), rp.goal_topic, self._on_goal, 10, raw=True)
         cmd_type = codec.TWIST_STAMPED if rp.cmd_vel_stamped else codec.TWIST
         self._cmd_pub = n.create_publisher(message_class(cmd_type), rp.cmd_vel_topic, 10)
-        latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._grid_pub = n.create_publisher(message_class(codec.OCCUPANCY_GRID), rp.traversability_topic, latched)
+        latched = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=1,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        )
+        self._grid_pub = n.create_publisher(
+            message_class(codec.OCCUPANCY_GRID), rp.traversability_topic, latched
+        )
         self._cloud_pub = n.create_publisher(message_class(codec.POINT_CLOUD2), rp.elevation_topic, latched)
         self._marker_pub = n.create_publisher(message_class(codec.MARKER_ARRAY), rp.markers_topic, 10)
         self._diag_pub = n.create_publisher(message_class(codec.DIAGNOSTIC_ARRAY), rp.diagnostics_topic, 10)
         n.create_timer(rp.diagnostics_period_s, self._publish_diagnostics)
 
         self._outputs: "queue.Queue" = queue.Queue(maxsize=4)
-        self._output_thread = threading.Thread(target=self._output_worker, name="ptinav-ros-outputs", daemon=True)
+        self._output_thread = threading.Thread(
+            target=self._output_worker, name="ptinav-ros-outputs", daemon=True
+        )
         self._output_thread.start()
         self._executor = SingleThreadedExecutor(context=context)
         self._executor.add_node(n)
@@ -217,8 +258,10 @@ class PtinavNode:
             self.set_goal(*xy_from_frame(goal.x, goal.y, x0, y0, yaw0))
         else:
             self.goals_rejected += 1
-            self._log(f"goal rejected: frame {goal.frame_id!r}; ptinav takes goals in "
-                      f"{rp.odom_frame!r} or {rp.base_frame!r} (there is no TF here)")
+            self._log(
+                f"goal rejected: frame {goal.frame_id!r}; ptinav takes goals in "
+                f"{rp.odom_frame!r} or {rp.base_frame!r} (there is no TF here)"
+            )
 
     def _publish_cmd(self, v: float, w: float, stamp_ns: Optional[int]) -> None:
         rp = self.params.ros
@@ -251,10 +294,20 @@ class PtinavNode:
                 self._goal_event.clear()
                 task = cfg.task_params()
                 cycle = _TaskCycle(NavigationCycle(with_goal_margin(self.nav_params, task)), self)
-                loop = NavigationLoop(self.laser, self.gyro, self.base, (0.0, 0.0), params=self.nav_params,
-                                      limits=cfg.robot_limits(), watchdog=cfg.watchdog_params(),
-                                      loop=cfg.loop_params(), task=task, status=self.status, cycle=cycle,
-                                      clock=self.now)
+                loop = NavigationLoop(
+                    self.laser,
+                    self.gyro,
+                    self.base,
+                    (0.0, 0.0),
+                    params=self.nav_params,
+                    limits=cfg.robot_limits(),
+                    watchdog=cfg.watchdog_params(),
+                    loop=cfg.loop_params(),
+                    task=task,
+                    status=self.status,
+                    cycle=cycle,
+                    clock=self.now,
+                )
                 for dev in (self.laser, self.gyro, self.base):
                     dev.open()
                 self.loop = loop
@@ -263,11 +316,15 @@ class PtinavNode:
                 result = loop.run()  # closes the devices, the motors stopped first
                 self.loop = None
                 self.results.append(result)
-                self._log(f"task ended: {result.reason} after {result.cycles} cycles, "
-                          f"{result.distance_to_goal_m:.2f} m from the goal")
+                self._log(
+                    f"task ended: {result.reason} after {result.cycles} cycles, "
+                    f"{result.distance_to_goal_m:.2f} m from the goal"
+                )
                 # a signal while the loop was ending (its handler caught it) ends the node too
-                if result.reason in ("interrupted", "terminated") or \
-                        getattr(loop, "_stop_reason", None) in ("interrupted", "terminated"):
+                if result.reason in ("interrupted", "terminated") or getattr(loop, "_stop_reason", None) in (
+                    "interrupted",
+                    "terminated",
+                ):
                     break
                 if max_tasks is not None and len(self.results) >= max_tasks:
                     break
@@ -333,8 +390,9 @@ class PtinavNode:
                 ns = self._clock.now().nanoseconds
                 if kind == "markers":
                     hist, blocked, valleys, winning, heading, yaw = payload
-                    msg = codec.encode_histogram_markers(ns, hist, blocked, valleys, winning, heading, yaw,
-                                                         frame_id=rp.base_frame)
+                    msg = codec.encode_histogram_markers(
+                        ns, hist, blocked, valleys, winning, heading, yaw, frame_id=rp.base_frame
+                    )
                     self._marker_pub.publish(codec.serialize(msg))
                 elif kind == "map":
                     cells, origin = payload
@@ -352,12 +410,16 @@ class PtinavNode:
         # the outer corner of cell (0, 0): half a cell before its centre
         cx, cy = (grid["i0"] - 0.5) * cs, (grid["j0"] - 0.5) * cs
         corner = xy_from_frame(cx, cy, x0, y0, yaw0)
-        self._grid_pub.publish(codec.serialize(
-            codec.encode_occupancy(ns, values, cs, corner, yaw0, frame_id=rp.odom_frame)))
+        self._grid_pub.publish(
+            codec.serialize(codec.encode_occupancy(ns, values, cs, corner, yaw0, frame_id=rp.odom_frame))
+        )
         pts = grids.elevation_points(grid)
         xo, yo = xy_from_frame(pts[:, 0], pts[:, 1], x0, y0, yaw0)
-        self._cloud_pub.publish(codec.serialize(
-            codec.encode_cloud(ns, np.column_stack([xo, yo, pts[:, 2] + z0]), frame_id=rp.odom_frame)))
+        self._cloud_pub.publish(
+            codec.serialize(
+                codec.encode_cloud(ns, np.column_stack([xo, yo, pts[:, 2] + z0]), frame_id=rp.odom_frame)
+            )
+        )
 
     def _publish_diagnostics(self) -> None:
         try:
@@ -390,8 +452,13 @@ class PtinavNode:
                     message = "driving" if loop.cycles else "starting (gyro calibration, first scans)"
             values["output_errors"] = self.output_errors
             values["goals_rejected"] = self.goals_rejected
-            self._diag_pub.publish(codec.serialize(codec.encode_diagnostics(
-                self._clock.now().nanoseconds, "ptinav: navigator", level, message, values)))
+            self._diag_pub.publish(
+                codec.serialize(
+                    codec.encode_diagnostics(
+                        self._clock.now().nanoseconds, "ptinav: navigator", level, message, values
+                    )
+                )
+            )
         except Exception as exc:  # noqa: BLE001 - diagnostics must not take the node down
             self.output_errors += 1
             self.last_output_error = f"diagnostics: {type(exc).__name__}: {exc}"

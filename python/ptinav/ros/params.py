@@ -94,7 +94,11 @@ class RosParams:
             raise ValueError(f"ros.cmd_vel_stamped: must be true or false, got {self.cmd_vel_stamped!r}")
         for name in ("map_period_s", "diagnostics_period_s"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and 0.05 <= v <= 3600.0):
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float))
+                or not (math.isfinite(v) and 0.05 <= v <= 3600.0)
+            ):
                 raise ValueError(f"ros.{name}: must lie in [0.05, 3600] s, got {v!r}")
         if self.sensor_qos not in ("best_effort", "reliable"):
             raise ValueError(f"ros.sensor_qos: must be 'best_effort' or 'reliable', got {self.sensor_qos!r}")
@@ -159,7 +163,9 @@ def node_params_from_dict(params: Mapping[str, Any], source: str = "") -> NodePa
         raise ConfigError(key, reason, source) from None
     for name in _DEVICE_TABLES:
         if name in tables:
-            raise ConfigError(name, "names a serial device; ptinav ros reads topics (see the ros table)", source)
+            raise ConfigError(
+                name, "names a serial device; ptinav ros reads topics (see the ros table)", source
+            )
     return NodeParams(config_from_dict(tables, source), ros, sim_time)
 
 
@@ -196,7 +202,9 @@ def load_node_params(path: Union[str, os.PathLike, None], node_name: str = "ptin
             entry = doc[name]
             break
     else:
-        raise ConfigError("", f"no entry for node {node_name!r} (or /**); found {sorted(map(str, doc))}", source)
+        raise ConfigError(
+            "", f"no entry for node {node_name!r} (or /**); found {sorted(map(str, doc))}", source
+        )
     if not isinstance(entry, Mapping) or "ros__parameters" not in entry:
         raise ConfigError(str(name), "must hold ros__parameters", source)
     return node_params_from_dict(entry["ros__parameters"] or {}, source)

@@ -29,12 +29,18 @@ from typing import Dict, List, Optional, Tuple
 import numpy as np
 
 from ptinav.core import NavigationCycle, NavigationParams, Pose
-from ptinav.nav.navigator import Navigator, TaskParams
 from ptinav.frames import xy_in_frame
+from ptinav.nav.navigator import Navigator, TaskParams
 from ptinav.ros import codec
 from ptinav.ros.bag import BagError, params_from_json, read_bag
 
-DEFAULT_TOPICS = {"scan": "/scan", "imu": "/imu", "odom": "/odom", "cmd_vel": "/cmd_vel", "goal": "/goal_pose"}
+DEFAULT_TOPICS = {
+    "scan": "/scan",
+    "imu": "/imu",
+    "odom": "/odom",
+    "cmd_vel": "/cmd_vel",
+    "goal": "/goal_pose",
+}
 
 
 @dataclass
@@ -60,11 +66,18 @@ class ReplayResult:
     def reproduces_recording(self) -> bool:
         """The commands are the recorded ones, bit for bit."""
         return len(self.commands) == len(self.recorded) and all(
-            a[0] == b[0] and a[1] == b[1] for a, b in zip(self.commands, self.recorded))
+            a[0] == b[0] and a[1] == b[1] for a, b in zip(self.commands, self.recorded)
+        )
 
 
-def replay(path, *, params: Optional[NavigationParams] = None, goal_xy: Optional[Tuple[float, float]] = None,
-           topics: Optional[Dict[str, str]] = None, on_scans=None) -> ReplayResult:
+def replay(
+    path,
+    *,
+    params: Optional[NavigationParams] = None,
+    goal_xy: Optional[Tuple[float, float]] = None,
+    topics: Optional[Dict[str, str]] = None,
+    on_scans=None,
+) -> ReplayResult:
     """Re-run the navigator on the bag at ``path``.
 
     ``params``: the navigator's parameters (default: the bag's, else the defaults);
@@ -77,7 +90,9 @@ def replay(path, *, params: Optional[NavigationParams] = None, goal_xy: Optional
     names.update({k: v for k, v in (topics or {}).items() if v})
     res = ReplayResult()
     with read_bag(path) as bag:
-        missing = [f"{role} ({names[role]})" for role in ("scan", "imu", "odom") if names[role] not in bag.topics]
+        missing = [
+            f"{role} ({names[role]})" for role in ("scan", "imu", "odom") if names[role] not in bag.topics
+        ]
         if missing:
             have = ", ".join(f"{t} [{m}]" for t, (m, _) in sorted(bag.topics.items())) or "none"
             raise BagError(f"{path}: no {', '.join(missing)} topic; the bag has: {have}")
@@ -173,8 +188,11 @@ def _run(bag, names, nav: Navigator, start, goal_xy, res, on_scans) -> None:
     if not started:
         raise BagError("the bag has no message of the scan, imu or odom topics after the task's start")
     if names["cmd_vel"] in bag.topics:  # the recorded commands, the one that ended the task too
-        res.recorded = [codec.decode_twist(m) for _, log_ns, m in bag.messages({names["cmd_vel"]})
-                        if start is None or log_ns > log_start]
+        res.recorded = [
+            codec.decode_twist(m)
+            for _, log_ns, m in bag.messages({names["cmd_vel"]})
+            if start is None or log_ns > log_start
+        ]
 
 
 def _generic_goal(goal_xy, goal_msg, travel) -> Tuple[float, float]:
@@ -205,10 +223,15 @@ def write_outputs(res: ReplayResult, out_dir, recorder=None) -> List[Path]:
     h = np.stack(res.histograms) if res.histograms else np.zeros((0, 0))
     np.savez_compressed(paths[1], t=t, histogram=h)
     res.cycle.save_map(paths[2])
-    summary = {"reason": res.reason, "cycles": len(res.commands), "goal_xy": list(res.goal_xy),
-               "recorded_commands": len(res.recorded), "from_ptinav": res.from_ptinav,
-               "reproduces_recording": res.reproduces_recording if res.recorded else None,
-               "messages": res.counts}
+    summary = {
+        "reason": res.reason,
+        "cycles": len(res.commands),
+        "goal_xy": list(res.goal_xy),
+        "recorded_commands": len(res.recorded),
+        "from_ptinav": res.from_ptinav,
+        "reproduces_recording": res.reproduces_recording if res.recorded else None,
+        "messages": res.counts,
+    }
     paths[3].write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     if recorder is not None:
         paths.append(recorder.save(out / "points.npz"))

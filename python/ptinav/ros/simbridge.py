@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 from typing import Callable, Dict, List, Optional
 
 import numpy as np
-
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -87,9 +86,19 @@ class SimRobotBridge:
         the cycle's phase is unknown.
     """
 
-    def __init__(self, scenario: Scenario, *, context=None, seed: Optional[int] = None, lockstep: bool = True,
-                 params: Optional[NavigationParams] = None, topics: Optional[Dict[str, str]] = None,
-                 timeout_s: float = 20.0, probe_s: float = 0.01, name: str = "ptinav_sim") -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        context=None,
+        seed: Optional[int] = None,
+        lockstep: bool = True,
+        params: Optional[NavigationParams] = None,
+        topics: Optional[Dict[str, str]] = None,
+        timeout_s: float = 20.0,
+        probe_s: float = 0.01,
+        name: str = "ptinav_sim",
+    ) -> None:
         self.scenario = scenario
         self.lockstep = bool(lockstep)
         self.params = params if params is not None else NavigationParams()
@@ -99,23 +108,32 @@ class SimRobotBridge:
         self.terrain = Terrain.from_scenario(scenario)
         self.robot = P3dxModel.from_scenario(self.terrain, scenario, seed=np.random.default_rng(seeds[0]))
         p = self.params.scan
-        self.lidar = Lms200Model(self.terrain, params=scenario.lidar_params(), seed=np.random.default_rng(seeds[1]),
-                                 cast_beams=(p.first_used_beam, p.last_used_beam))
+        self.lidar = Lms200Model(
+            self.terrain,
+            params=scenario.lidar_params(),
+            seed=np.random.default_rng(seeds[1]),
+            cast_beams=(p.first_used_beam, p.last_used_beam),
+        )
         self.odometry = codec.WheelOdometry(self.robot.params.kinematic_track_m)
         self._last_ticks = np.array(self.robot.encoder_ticks, dtype=float)
         self._last_enc_t = self.robot.t
         t = {"scan": "scan", "imu": "imu", "odom": "odom", "cmd_vel": "cmd_vel"}
         t.update(topics or {})
-        reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200, reliability=ReliabilityPolicy.RELIABLE,
-                              durability=DurabilityPolicy.VOLATILE)
+        reliable = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=200,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        )
         self.node = Node(name, context=context)
         self._scan_pub = self.node.create_publisher(message_class(codec.LASER_SCAN), t["scan"], reliable)
         self._imu_pub = self.node.create_publisher(message_class(codec.IMU), t["imu"], reliable)
         self._odom_pub = self.node.create_publisher(message_class(codec.ODOMETRY), t["odom"], reliable)
         self._clock_pub = self.node.create_publisher(message_class(codec.CLOCK), "/clock", reliable)
         self._cmds: List[tuple] = []
-        self._cmd_sub = self.node.create_subscription(message_class(codec.TWIST_STAMPED), t["cmd_vel"],
-                                                      self._on_cmd, 50, raw=True)
+        self._cmd_sub = self.node.create_subscription(
+            message_class(codec.TWIST_STAMPED), t["cmd_vel"], self._on_cmd, 50, raw=True
+        )
         self._executor = SingleThreadedExecutor(context=context)
         self._executor.add_node(self.node)
         self.v_cmd = self.omega_cmd = 0.0
@@ -136,18 +154,26 @@ class SimRobotBridge:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             self._executor.spin_once(timeout_sec=0.05)
-            if (self._scan_pub.get_subscription_count() and self._imu_pub.get_subscription_count()
-                    and self._odom_pub.get_subscription_count()
-                    and self._cmd_sub.get_publisher_count() > 0):
+            if (
+                self._scan_pub.get_subscription_count()
+                and self._imu_pub.get_subscription_count()
+                and self._odom_pub.get_subscription_count()
+                and self._cmd_sub.get_publisher_count() > 0
+            ):
                 return True
         return False
 
-    def publish_goal(self, x: float, y: float, frame_id: str = "odom", topic: str = "/goal_pose",
-                     timeout_s: float = 30.0) -> bool:
+    def publish_goal(
+        self, x: float, y: float, frame_id: str = "odom", topic: str = "/goal_pose", timeout_s: float = 30.0
+    ) -> bool:
         """Publish a goal (PoseStamped) once its subscriber is there; False if none came."""
         if self._goal_pub is None:
-            latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.VOLATILE)
+            latched = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST,
+                depth=1,
+                reliability=ReliabilityPolicy.RELIABLE,
+                durability=DurabilityPolicy.VOLATILE,
+            )
             self._goal_pub = self.node.create_publisher(message_class(codec.POSE_STAMPED), topic, latched)
         deadline = time.monotonic() + timeout_s
         while not self._goal_pub.get_subscription_count():
@@ -185,10 +211,20 @@ class SimRobotBridge:
         wall = time.perf_counter()
         if with_scan:
             scan = lidar.scan(pose0, t0, pose_end=st.pose)
-            self._scan_pub.publish(codec.serialize(codec.encode_scan(
-                ns, scan.ranges, scan.reflectivity, scan.valid, self.params.scan,
-                time_increment_s=scan.beam_interval_s, scan_time_s=dt,
-                range_max_m=lidar.params.max_range_m)))
+            self._scan_pub.publish(
+                codec.serialize(
+                    codec.encode_scan(
+                        ns,
+                        scan.ranges,
+                        scan.reflectivity,
+                        scan.valid,
+                        self.params.scan,
+                        time_increment_s=scan.beam_interval_s,
+                        scan_time_s=dt,
+                        range_max_m=lidar.params.max_range_m,
+                    )
+                )
+            )
             wall = time.perf_counter()
         self.publish_clock()
         return ns, wall
@@ -205,9 +241,14 @@ class SimRobotBridge:
         self._cmds.clear()
         return hit
 
-    def run(self, *, time_s: Optional[float] = None, done: Optional[Callable[[], bool]] = None,
-            silent_scans: Optional[Callable[[float], bool]] = None,
-            hold_for_stop: Optional[Callable[[float], bool]] = None) -> BridgeResult:
+    def run(
+        self,
+        *,
+        time_s: Optional[float] = None,
+        done: Optional[Callable[[], bool]] = None,
+        silent_scans: Optional[Callable[[float], bool]] = None,
+        hold_for_stop: Optional[Callable[[float], bool]] = None,
+    ) -> BridgeResult:
         """Step until ``done()`` is true, the robot collides, stalls or tips, or ``time_s``
         of simulated time (default: the scenario's limit). ``silent_scans(t)`` true: the
         laser publishes nothing in the step that starts at simulated time t (to test the
@@ -269,8 +310,12 @@ class SimRobotBridge:
                         break
                 if len(pending) > 1000:
                     pending.clear()
-            if hold_for_stop is not None and not held_in_vain and hold_for_stop(self.robot.t) \
-                    and (self.v_cmd, self.omega_cmd) != (0.0, 0.0):
+            if (
+                hold_for_stop is not None
+                and not held_in_vain
+                and hold_for_stop(self.robot.t)
+                and (self.v_cmd, self.omega_cmd) != (0.0, 0.0)
+            ):
                 deadline = time.perf_counter() + self.timeout_s
                 while (self.v_cmd, self.omega_cmd) != (0.0, 0.0) and time.perf_counter() < deadline:
                     self._executor.spin_once(timeout_sec=0.005)

@@ -43,8 +43,8 @@ MAX_SIZE_M = 30.0
 AHEAD_M = 3.0
 #: … and this far around the axle and to each side of the way ahead [m].
 CLEAR_M = 0.6
-BODY_FRONT_M = 0.19      # P3dxParams.body_front_m
-CRUISE_M_S = 0.3         # speed the time limit is reckoned at
+BODY_FRONT_M = 0.19  # P3dxParams.body_front_m
+CRUISE_M_S = 0.3  # speed the time limit is reckoned at
 
 # Materials (fractions of the LMS's full scale), as in the bundled scenarios.
 STREET, SIDEWALK, RAMP, WALL = 0.45, 0.6, 0.55, 0.8
@@ -76,6 +76,7 @@ class BenchmarkWorld:
 
 
 # --- the start precondition ---------------------------------------------------------------
+
 
 def start_zone(xy: Sequence[float], yaw_rad: float, step: float = 0.05) -> np.ndarray:
     """Points [m], shape (n, 2), of the ground the start precondition covers: a disc of
@@ -120,6 +121,7 @@ def start_precondition(scenario: Scenario, heights: Optional[np.ndarray] = None)
 
 # --- helpers ---------------------------------------------------------------------------------
 
+
 def _r(x: float, nd: int = 3) -> float:
     return round(float(x), nd)
 
@@ -143,10 +145,26 @@ def _walls(sx: float, sy: float, rng: np.random.Generator, feats=(), t: float = 
             top = max(top, f.base + f.rise, f.base)
     hs = top + rng.uniform(1.0, 3.0, size=4)
     return [
-        Box(center=(_r(sx / 2), _r(t / 2)), size=(_r(sx), t), height=_r(hs[0], 2), op="set", reflectivity=WALL),
-        Box(center=(_r(sx / 2), _r(sy - t / 2)), size=(_r(sx), t), height=_r(hs[1], 2), op="set", reflectivity=WALL),
-        Box(center=(_r(t / 2), _r(sy / 2)), size=(t, _r(sy)), height=_r(hs[2], 2), op="set", reflectivity=WALL),
-        Box(center=(_r(sx - t / 2), _r(sy / 2)), size=(t, _r(sy)), height=_r(hs[3], 2), op="set", reflectivity=WALL),
+        Box(
+            center=(_r(sx / 2), _r(t / 2)), size=(_r(sx), t), height=_r(hs[0], 2), op="set", reflectivity=WALL
+        ),
+        Box(
+            center=(_r(sx / 2), _r(sy - t / 2)),
+            size=(_r(sx), t),
+            height=_r(hs[1], 2),
+            op="set",
+            reflectivity=WALL,
+        ),
+        Box(
+            center=(_r(t / 2), _r(sy / 2)), size=(t, _r(sy)), height=_r(hs[2], 2), op="set", reflectivity=WALL
+        ),
+        Box(
+            center=(_r(sx - t / 2), _r(sy / 2)),
+            size=(t, _r(sy)),
+            height=_r(hs[3], 2),
+            op="set",
+            reflectivity=WALL,
+        ),
     ]
 
 
@@ -156,16 +174,32 @@ def _walls(sx: float, sy: float, rng: np.random.Generator, feats=(), t: float = 
 OVERLAP_M = 0.02
 
 
-def _ramp_y(x: float, y_foot: float, y_top: float, width: float, rise: float, base: float = 0.0,
-            op: str = "max", reflectivity: float = RAMP, foot_overlap: bool = False) -> Ramp:
+def _ramp_y(
+    x: float,
+    y_foot: float,
+    y_top: float,
+    width: float,
+    rise: float,
+    base: float = 0.0,
+    op: str = "max",
+    reflectivity: float = RAMP,
+    foot_overlap: bool = False,
+) -> Ramp:
     """A ramp rising along +y from (y_foot, base) to (y_top, base + rise), continued
     :data:`OVERLAP_M` past its top (and past its foot if ``foot_overlap``) at its slope."""
     slope = rise / (y_top - y_foot)
     y0 = y_foot - (OVERLAP_M if foot_overlap else 0.0)
     y1 = y_top + OVERLAP_M
     b0 = base - slope * (y_foot - y0)
-    return Ramp(center=(_r(x), _r(0.5 * (y0 + y1), 4)), size=(_r(y1 - y0, 4), _r(width, 4)),
-                rise=_r(slope * (y1 - y0), 4), base=_r(b0, 4), yaw_deg=90.0, op=op, reflectivity=reflectivity)
+    return Ramp(
+        center=(_r(x), _r(0.5 * (y0 + y1), 4)),
+        size=(_r(y1 - y0, 4), _r(width, 4)),
+        rise=_r(slope * (y1 - y0), 4),
+        base=_r(b0, 4),
+        yaw_deg=90.0,
+        op=op,
+        reflectivity=reflectivity,
+    )
 
 
 def _yaw_to(a, b) -> float:
@@ -175,8 +209,17 @@ def _yaw_to(a, b) -> float:
 class _Layout:
     """What a family's generator draws; ``make_world`` turns it into a scenario."""
 
-    def __init__(self, size, start, goal, features, notes, tolerance: float = 0.3,
-                 roughness: float = 0.003, extra_m: float = 0.0):
+    def __init__(
+        self,
+        size,
+        start,
+        goal,
+        features,
+        notes,
+        tolerance: float = 0.3,
+        roughness: float = 0.003,
+        extra_m: float = 0.0,
+    ):
         self.size = (float(size[0]), float(size[1]))
         self.start = (float(start[0]), float(start[1]))
         self.goal = (float(goal[0]), float(goal[1]))
@@ -184,10 +227,11 @@ class _Layout:
         self.notes = notes
         self.tolerance = tolerance
         self.roughness = roughness
-        self.extra_m = extra_m   # a detour estimate for unreachable worlds [m]
+        self.extra_m = extra_m  # a detour estimate for unreachable worlds [m]
 
 
 # --- street with a curb and a curb ramp --------------------------------------------------
+
 
 def _ramp_family(rng: np.random.Generator, kind: str) -> _Layout:
     """Street (z = 0) at y < curb_y, sidewalk (z = hc) beyond; one curb ramp of the given
@@ -241,8 +285,15 @@ def _ramp_family(rng: np.random.Generator, kind: str) -> _Layout:
         yaw = _yaw_to((xs, ys), (xg, yg))
         zone = start_zone((xs, ys), yaw)
         # Sidewalk, then the ramp.
-        feats.append(Box(center=(_r(sx / 2), _r(curb_y + sw / 2)), size=(_r(sx), _r(sw)), height=hc,
-                         op="set" if kind == "recessed" else "max", reflectivity=SIDEWALK))
+        feats.append(
+            Box(
+                center=(_r(sx / 2), _r(curb_y + sw / 2)),
+                size=(_r(sx), _r(sw)),
+                height=hc,
+                op="set" if kind == "recessed" else "max",
+                reflectivity=SIDEWALK,
+            )
+        )
         if kind == "recessed":
             feats.append(_ramp_y(xr, curb_y, curb_y + L, w, hc, op="set", foot_overlap=True))
             ramp_rect = ((xr, curb_y + L / 2), (w, L))
@@ -261,8 +312,17 @@ def _ramp_family(rng: np.random.Generator, kind: str) -> _Layout:
             feats.append(_ramp_y(xr, curb_y - L, curb_y, w, hc, op="set" if kind == "flared" else "max"))
             if kind == "edge_curbs":
                 for sgn in (-1, 1):
-                    feats.append(_ramp_y(xr + sgn * (0.5 * w + 0.5 * t), curb_y - L, curb_y, t + OVERLAP_M, hc,
-                                         base=e, reflectivity=SIDEWALK))
+                    feats.append(
+                        _ramp_y(
+                            xr + sgn * (0.5 * w + 0.5 * t),
+                            curb_y - L,
+                            curb_y,
+                            t + OVERLAP_M,
+                            hc,
+                            base=e,
+                            reflectivity=SIDEWALK,
+                        )
+                    )
             ramp_rect = ((xr, curb_y - L / 2), (2 * half_ext, L))
         if _hits(zone, ramp_rect[0], ramp_rect[1]):
             continue
@@ -275,19 +335,31 @@ def _ramp_family(rng: np.random.Generator, kind: str) -> _Layout:
             yawb = float(rng.uniform(0.0, 180.0))
             if _hits(zone, (cx, cy), (a, b), yawb):
                 continue
-            feats.append(Box(center=(_r(cx), _r(cy)), size=(_r(a), _r(b)), height=_r(rng.uniform(0.25, 0.6)),
-                             yaw_deg=_r(yawb, 1), reflectivity=_r(rng.uniform(0.3, 0.7), 2)))
+            feats.append(
+                Box(
+                    center=(_r(cx), _r(cy)),
+                    size=(_r(a), _r(b)),
+                    height=_r(rng.uniform(0.25, 0.6)),
+                    yaw_deg=_r(yawb, 1),
+                    reflectivity=_r(rng.uniform(0.3, 0.7), 2),
+                )
+            )
             placed += 1
         feats.extend(_walls(sx, sy, rng, feats))
         # Side of the line S → G the ramp lies on (positive cross product: left).
         cross = (xg - xs) * (curb_y - ys) - (yg - ys) * (xr - xs)
         where = "left" if cross > 0 else "right"
-        label = {"open": "built-out ramp", "edge_curbs": "built-out ramp", "flared": "flared ramp",
-                 "recessed": "recessed ramp"}[kind]
-        notes = (f"{label} {w:.1f} m wide 1:{ratio:.1f}, {hc * 100:.0f} cm curb, {note_kind}, "
-                 f"{off:.1f} m {where} of the line; {placed} boxes on the street")
-        return _Layout((sx, sy), (xs, ys), (xg, yg), feats, notes,
-                       extra_m=2 * off + sx)
+        label = {
+            "open": "built-out ramp",
+            "edge_curbs": "built-out ramp",
+            "flared": "flared ramp",
+            "recessed": "recessed ramp",
+        }[kind]
+        notes = (
+            f"{label} {w:.1f} m wide 1:{ratio:.1f}, {hc * 100:.0f} cm curb, {note_kind}, "
+            f"{off:.1f} m {where} of the line; {placed} boxes on the street"
+        )
+        return _Layout((sx, sy), (xs, ys), (xg, yg), feats, notes, extra_m=2 * off + sx)
     raise RuntimeError("no layout found")  # pragma: no cover - 100 draws always suffice
 
 
@@ -308,6 +380,7 @@ def _ramp_recessed(rng):
 
 
 # --- open ground with clutter ---------------------------------------------------------------
+
 
 def _open_ground(rng, dist_range=(8.0, 18.0), margin=(3.0, 5.0)):
     """Start and goal on open ground, the world around them (start at the left)."""
@@ -338,14 +411,22 @@ def _clutter(rng) -> _Layout:
         return s[0] + ux * t - uy * q, s[1] + uy * t + ux * q
 
     counts = {"bumps": 0, "boxes": 0, "bollards": 0, "poles": 0, "benches": 0}
-    for _ in range(int(rng.integers(1, 4))):           # bump patches (1–3 cm)
+    for _ in range(int(rng.integers(1, 4))):  # bump patches (1–3 cm)
         cx, cy = along(0.1, 1.0, 3.0)
         bw, bh = rng.uniform(2.0, 5.0), rng.uniform(2.0, 4.0)
         yb = float(rng.uniform(0.0, 180.0))
         if _hits(zone, (cx, cy), (bw, bh), yb):
             continue
-        feats.append(Bumps(center=(_r(cx), _r(cy)), size=(_r(bw), _r(bh)), amplitude=_r(rng.uniform(0.01, 0.03)),
-                           wavelength=_r(rng.uniform(0.5, 1.2)), yaw_deg=_r(yb, 1), op="add"))
+        feats.append(
+            Bumps(
+                center=(_r(cx), _r(cy)),
+                size=(_r(bw), _r(bh)),
+                amplitude=_r(rng.uniform(0.01, 0.03)),
+                wavelength=_r(rng.uniform(0.5, 1.2)),
+                yaw_deg=_r(yb, 1),
+                op="add",
+            )
+        )
         counts["bumps"] += 1
 
     def place(kind, size_xy, height, lateral=3.0, t=(0.05, 1.05)):
@@ -353,8 +434,16 @@ def _clutter(rng) -> _Layout:
         yb = float(rng.uniform(0.0, 180.0))
         if _hits(zone, (cx, cy), size_xy, yb):
             return
-        feats.append(Box(center=(_r(cx), _r(cy)), size=(_r(size_xy[0]), _r(size_xy[1])), height=_r(height),
-                         yaw_deg=_r(yb, 1), op="add", reflectivity=_r(rng.uniform(0.3, 0.8), 2)))
+        feats.append(
+            Box(
+                center=(_r(cx), _r(cy)),
+                size=(_r(size_xy[0]), _r(size_xy[1])),
+                height=_r(height),
+                yaw_deg=_r(yb, 1),
+                op="add",
+                reflectivity=_r(rng.uniform(0.3, 0.8), 2),
+            )
+        )
         counts[kind] += 1
 
     for _ in range(int(rng.integers(2, 9))):
@@ -368,7 +457,7 @@ def _clutter(rng) -> _Layout:
     for _ in range(int(rng.integers(0, 3))):
         place("benches", (rng.uniform(1.2, 2.0), rng.uniform(0.4, 0.6)), 0.45)
     row = ""
-    if rng.random() < 0.4:                               # a row of bollards across the way
+    if rng.random() < 0.4:  # a row of bollards across the way
         t = float(rng.uniform(0.4, 0.8)) * dist
         pitch = float(rng.uniform(0.55, 1.6))
         tb = float(rng.uniform(0.10, 0.15))
@@ -379,22 +468,32 @@ def _clutter(rng) -> _Layout:
             bx, by = cx - uy * i * pitch, cy + ux * i * pitch
             if not (0.0 < bx < sx and 0.0 < by < sy) or _hits(zone, (bx, by), (tb, tb), math.degrees(yaw)):
                 continue
-            feats.append(Box(center=(_r(bx), _r(by)), size=(_r(tb), _r(tb)), height=1.0,
-                             yaw_deg=_r(math.degrees(yaw), 1), op="add", reflectivity=0.7))
+            feats.append(
+                Box(
+                    center=(_r(bx), _r(by)),
+                    size=(_r(tb), _r(tb)),
+                    height=1.0,
+                    yaw_deg=_r(math.degrees(yaw), 1),
+                    op="add",
+                    reflectivity=0.7,
+                )
+            )
             placed += 1
         row = f", a wall-to-wall bollard row ({placed}) with {pitch - tb:.2f} m gaps at {t:.1f} m"
     feats.extend(_walls(sx, sy, rng, feats))
-    notes = (f"open ground, goal {dist:.1f} m away: {counts['boxes']} boxes, {counts['bollards']} bollards, "
-             f"{counts['poles']} poles, {counts['benches']} benches, {counts['bumps']} bump patches{row}")
-    return _Layout(size, s, g, feats, notes, roughness=float(rng.uniform(0.002, 0.004)),
-                   extra_m=sx + sy)
+    notes = (
+        f"open ground, goal {dist:.1f} m away: {counts['boxes']} boxes, {counts['bollards']} bollards, "
+        f"{counts['poles']} poles, {counts['benches']} benches, {counts['bumps']} bump patches{row}"
+    )
+    return _Layout(size, s, g, feats, notes, roughness=float(rng.uniform(0.002, 0.004)), extra_m=sx + sy)
 
 
 # --- negative obstacles: pits, drop-offs, a loading dock, ramps with open sides ---------------
 
+
 def _negative(rng) -> _Layout:
     variant = int(rng.integers(0, 4))
-    if variant == 0:                                      # pits and construction holes
+    if variant == 0:  # pits and construction holes
         size, s, g = _open_ground(rng, (9.0, 16.0))
         sx, sy = size
         yaw = _yaw_to(s, g)
@@ -412,12 +511,26 @@ def _negative(rng) -> _Layout:
             yb = float(rng.uniform(0.0, 180.0))
             if _hits(zone, (cx, cy), (a, b), yb):
                 continue
-            feats.append(Box(center=(_r(cx), _r(cy)), size=(_r(a), _r(b)), height=_r(-depth), yaw_deg=_r(yb, 1),
-                             op="set", reflectivity=0.3))
+            feats.append(
+                Box(
+                    center=(_r(cx), _r(cy)),
+                    size=(_r(a), _r(b)),
+                    height=_r(-depth),
+                    yaw_deg=_r(yb, 1),
+                    op="set",
+                    reflectivity=0.3,
+                )
+            )
             descr.append(f"{a:.1f}×{b:.1f} m {depth * 100:.0f} cm deep")
         feats.extend(_walls(sx, sy, rng, feats))
-        return _Layout(size, s, g, feats, f"pits on open ground, goal {dist:.1f} m away: " + ", ".join(descr),
-                       extra_m=sx + sy)
+        return _Layout(
+            size,
+            s,
+            g,
+            feats,
+            f"pits on open ground, goal {dist:.1f} m away: " + ", ".join(descr),
+            extra_m=sx + sy,
+        )
     if variant in (1, 2):
         # A raised platform (1: sidewalk/platform edge 0.15–0.6 m; 2: loading dock 0.9–1.3 m)
         # the robot starts on; the goal on the low side, reached by a ramp down built out
@@ -427,7 +540,7 @@ def _negative(rng) -> _Layout:
         L = hp * ratio
         w = float(rng.uniform(1.0, 2.5))
         goal_low = variant == 1 or rng.random() < 0.5
-        d_edge = float(rng.uniform(3.8, 6.0))             # start → edge along -y
+        d_edge = float(rng.uniform(3.8, 6.0))  # start → edge along -y
         low_depth = L + float(rng.uniform(2.0, 4.0)) if goal_low else float(rng.uniform(3.0, 6.0))
         y_edge = low_depth
         ys = y_edge + d_edge
@@ -439,15 +552,23 @@ def _negative(rng) -> _Layout:
         sx = min(sx, MAX_SIZE_M)
         xs = 0.5 * sx + float(rng.uniform(-1.0, 1.0))
         xr = min(max(xs + off, 0.5 * w + 1.0), sx - 0.5 * w - 1.0)
-        feats = [Box(center=(_r(sx / 2), _r(y_edge + plat_depth / 2)), size=(_r(sx), _r(plat_depth)),
-                     height=_r(hp), reflectivity=SIDEWALK)]
+        feats = [
+            Box(
+                center=(_r(sx / 2), _r(y_edge + plat_depth / 2)),
+                size=(_r(sx), _r(plat_depth)),
+                height=_r(hp),
+                reflectivity=SIDEWALK,
+            )
+        ]
         if goal_low:
             g = (xs + float(rng.uniform(-3.0, 3.0)), float(rng.uniform(1.0, y_edge - 1.5)))
             # Ramp down, built out from the edge: top at the edge, foot toward -y.
             feats.append(_ramp_y(xr, y_edge - L, y_edge, w, hp))
             what = "sidewalk edge" if variant == 1 else "loading dock"
-            notes = (f"start on a {what} {hp:.2f} m high, goal below it; a 1:{ratio:.0f} ramp "
-                     f"{w:.1f} m wide down, {abs(off):.1f} m {'right' if off > 0 else 'left'}, open sides")
+            notes = (
+                f"start on a {what} {hp:.2f} m high, goal below it; a 1:{ratio:.0f} ramp "
+                f"{w:.1f} m wide down, {abs(off):.1f} m {'right' if off > 0 else 'left'}, open sides"
+            )
         else:
             # Goal on the dock beyond a truck bay cut into it across the straight line.
             gx = xs + float(rng.uniform(6.0, 10.0)) * (1 if rng.random() < 0.5 else -1)
@@ -456,10 +577,19 @@ def _negative(rng) -> _Layout:
             bay_w = float(rng.uniform(2.5, 3.5))
             bay_d = float(rng.uniform(1.0, 2.5))
             bx = 0.5 * (xs + gx)
-            feats.append(Box(center=(_r(bx), _r(y_edge + bay_d / 2 - 0.01)), size=(_r(bay_w), _r(bay_d + 0.02)),
-                             height=0.0, op="set", reflectivity=STREET))
-            notes = (f"start on a loading dock {hp:.2f} m high, goal on the dock {abs(gx - xs):.1f} m along it "
-                     f"{g[1] - y_edge:.1f} m from the edge, a truck bay {bay_w:.1f} × {bay_d:.1f} m cut in between")
+            feats.append(
+                Box(
+                    center=(_r(bx), _r(y_edge + bay_d / 2 - 0.01)),
+                    size=(_r(bay_w), _r(bay_d + 0.02)),
+                    height=0.0,
+                    op="set",
+                    reflectivity=STREET,
+                )
+            )
+            notes = (
+                f"start on a loading dock {hp:.2f} m high, goal on the dock {abs(gx - xs):.1f} m along it "
+                f"{g[1] - y_edge:.1f} m from the edge, a truck bay {bay_w:.1f} × {bay_d:.1f} m cut in between"
+            )
         s = (xs, ys)
         feats.extend(_walls(sx, sy, rng, feats))
         return _Layout((sx, sy), s, g, feats, notes, extra_m=sx + sy + 2 * abs(off))
@@ -480,16 +610,25 @@ def _negative(rng) -> _Layout:
     xr = xc + float(rng.uniform(-0.5, 0.5)) * (plat_w - w)
     s = (xc + float(rng.uniform(-1.0, 1.0)), ys)
     g = (xc + float(rng.uniform(-0.4, 0.4)) * plat_w, y_top + float(rng.uniform(1.0, plat_d - 1.0)))
-    feats = [Box(center=(_r(xc), _r(y_top + plat_d / 2)), size=(_r(plat_w), _r(plat_d)), height=_r(hp),
-                 reflectivity=SIDEWALK),
-             _ramp_y(xr, y_foot, y_top, w, hp)]
+    feats = [
+        Box(
+            center=(_r(xc), _r(y_top + plat_d / 2)),
+            size=(_r(plat_w), _r(plat_d)),
+            height=_r(hp),
+            reflectivity=SIDEWALK,
+        ),
+        _ramp_y(xr, y_foot, y_top, w, hp),
+    ]
     feats.extend(_walls(sx, sy, rng, feats))
-    notes = (f"a raised platform {hp:.2f} m high, {plat_w:.1f} × {plat_d:.1f} m, reached by a 1:{ratio:.0f} ramp "
-             f"{w:.1f} m wide whose sides drop away")
+    notes = (
+        f"a raised platform {hp:.2f} m high, {plat_w:.1f} × {plat_d:.1f} m, reached by a 1:{ratio:.0f} ramp "
+        f"{w:.1f} m wide whose sides drop away"
+    )
     return _Layout((sx, sy), s, g, feats, notes, extra_m=sx + sy)
 
 
 # --- goals close to a drop-off or a wall ----------------------------------------------------
+
 
 def _goal_near_edge(rng) -> _Layout:
     d = float(rng.uniform(0.5, 2.0))
@@ -501,35 +640,66 @@ def _goal_near_edge(rng) -> _Layout:
     s = (float(rng.uniform(1.5, 2.5)), ys)
     g = (s[0] + dist, 0.5 * sy + float(rng.uniform(-2.0, 2.0)))
     feats: list = []
-    ang = float(rng.uniform(-60.0, 60.0))   # the edge's normal, from the goal, off +x
+    ang = float(rng.uniform(-60.0, 60.0))  # the edge's normal, from the goal, off +x
     c, sn = math.cos(math.radians(ang)), math.sin(math.radians(ang))
     edge_pt = (g[0] + c * d, g[1] + sn * d)
     if variant == 0:
         t = float(rng.uniform(0.2, 0.4))
         wl = float(rng.uniform(3.0, 8.0))
-        feats.append(Box(center=(_r(edge_pt[0] + c * t / 2), _r(edge_pt[1] + sn * t / 2)), size=(_r(t), _r(wl)),
-                         height=_r(rng.uniform(1.0, 2.5)), yaw_deg=_r(ang, 1), reflectivity=WALL))
+        feats.append(
+            Box(
+                center=(_r(edge_pt[0] + c * t / 2), _r(edge_pt[1] + sn * t / 2)),
+                size=(_r(t), _r(wl)),
+                height=_r(rng.uniform(1.0, 2.5)),
+                yaw_deg=_r(ang, 1),
+                reflectivity=WALL,
+            )
+        )
         notes = f"goal {d:.2f} m in front of a wall {wl:.1f} m long turned {ang:.0f}°, {dist:.1f} m from the start"
     elif variant == 1:
         depth = float(rng.uniform(0.15, 1.0))
         big = 3.0 * max(sx, sy)
         # Everything beyond the edge line drops away (a platform's edge seen from above):
         # the robot and the goal stand on a platform raised by `depth`, the far side is low.
-        feats.append(Box(center=(_r(sx / 2), _r(sy / 2)), size=(_r(sx), _r(sy)), height=_r(depth), reflectivity=SIDEWALK))
-        feats.append(Box(center=(_r(edge_pt[0] + c * big / 2), _r(edge_pt[1] + sn * big / 2)), size=(_r(big), _r(big)),
-                         height=0.0, yaw_deg=_r(ang, 1), op="set", reflectivity=STREET))
+        feats.append(
+            Box(
+                center=(_r(sx / 2), _r(sy / 2)),
+                size=(_r(sx), _r(sy)),
+                height=_r(depth),
+                reflectivity=SIDEWALK,
+            )
+        )
+        feats.append(
+            Box(
+                center=(_r(edge_pt[0] + c * big / 2), _r(edge_pt[1] + sn * big / 2)),
+                size=(_r(big), _r(big)),
+                height=0.0,
+                yaw_deg=_r(ang, 1),
+                op="set",
+                reflectivity=STREET,
+            )
+        )
         notes = f"goal {d:.2f} m from a {depth * 100:.0f} cm drop-off turned {ang:.0f}°, {dist:.1f} m from the start"
     else:
         depth = float(rng.uniform(0.2, 0.8))
         a, b = rng.uniform(1.0, 3.0, size=2)
-        feats.append(Box(center=(_r(edge_pt[0] + c * a / 2), _r(edge_pt[1] + sn * a / 2)), size=(_r(a), _r(b)),
-                         height=_r(-depth), yaw_deg=_r(ang, 1), op="set", reflectivity=0.3))
+        feats.append(
+            Box(
+                center=(_r(edge_pt[0] + c * a / 2), _r(edge_pt[1] + sn * a / 2)),
+                size=(_r(a), _r(b)),
+                height=_r(-depth),
+                yaw_deg=_r(ang, 1),
+                op="set",
+                reflectivity=0.3,
+            )
+        )
         notes = f"goal {d:.2f} m from a {a:.1f} × {b:.1f} m pit {depth * 100:.0f} cm deep, {dist:.1f} m from the start"
     feats.extend(_walls(sx, sy, rng, feats))
     return _Layout((sx, sy), s, g, feats, notes, roughness=float(rng.uniform(0.001, 0.003)), extra_m=sx + sy)
 
 
 # --- steep ramps that must be climbed diagonally ------------------------------------------------
+
 
 def _steep_ramp(rng) -> _Layout:
     for _ in range(100):
@@ -555,18 +725,37 @@ def _steep_ramp(rng) -> _Layout:
         feats = [_ramp_y(xc, y_foot, y_top, w, rise)]
         if curbs:
             for sgn in (-1, 1):
-                feats.append(_ramp_y(xc + sgn * (w + cw) / 2, y_foot, y_top, cw + OVERLAP_M, rise, base=0.12,
-                                     reflectivity=SIDEWALK))
-        feats.append(Box(center=(_r(xc), _r(y_top + land / 2)), size=(_r(sx), _r(land)), height=_r(rise, 4),
-                         reflectivity=SIDEWALK))
+                feats.append(
+                    _ramp_y(
+                        xc + sgn * (w + cw) / 2,
+                        y_foot,
+                        y_top,
+                        cw + OVERLAP_M,
+                        rise,
+                        base=0.12,
+                        reflectivity=SIDEWALK,
+                    )
+                )
+        feats.append(
+            Box(
+                center=(_r(xc), _r(y_top + land / 2)),
+                size=(_r(sx), _r(land)),
+                height=_r(rise, 4),
+                reflectivity=SIDEWALK,
+            )
+        )
         feats.extend(_walls(sx, sy, rng, feats))
-        notes = (f"{slope:.1f}° ramp {L:.1f} m long, {w:.1f} m wide, rising {rise:.2f} m, "
-                 + ("12 cm side curbs" if curbs else "open sides") + ", landing on top")
+        notes = (
+            f"{slope:.1f}° ramp {L:.1f} m long, {w:.1f} m wide, rising {rise:.2f} m, "
+            + ("12 cm side curbs" if curbs else "open sides")
+            + ", landing on top"
+        )
         return _Layout((sx, sy), s, g, feats, notes, roughness=0.0015, extra_m=4 * L + sx)
     raise RuntimeError("no layout found")  # pragma: no cover
 
 
 # --- worlds whose goal cannot be reached ------------------------------------------------------
+
 
 def _unreachable(rng) -> _Layout:
     variant = int(rng.integers(0, 4))
@@ -583,7 +772,14 @@ def _unreachable(rng) -> _Layout:
         xs = 0.5 * sx + float(rng.uniform(-2.0, 2.0))
         g = (xs + float(rng.uniform(-3.0, 3.0)), curb_y + float(rng.uniform(1.0, sw - 1.0)))
         what_edge = "platform edge" if steep else "curb"
-        feats = [Box(center=(_r(sx / 2), _r(curb_y + sw / 2)), size=(_r(sx), _r(sw)), height=hc, reflectivity=SIDEWALK)]
+        feats = [
+            Box(
+                center=(_r(sx / 2), _r(curb_y + sw / 2)),
+                size=(_r(sx), _r(sw)),
+                height=hc,
+                reflectivity=SIDEWALK,
+            )
+        ]
         if variant == 0:
             notes = f"sidewalk behind a {hc * 100:.0f} cm curb with no ramp, buildings at both ends"
         else:
@@ -611,34 +807,63 @@ def _unreachable(rng) -> _Layout:
         yb = float(rng.uniform(0.0, 90.0))
         feats = []
         if rng.random() < 0.5:
-            for (u, v, lu, lv) in ((0.5 * a, 0.0, t, b + t), (-0.5 * a, 0.0, t, b + t),
-                                   (0.0, 0.5 * b, a + t, t), (0.0, -0.5 * b, a + t, t)):
+            for u, v, lu, lv in (
+                (0.5 * a, 0.0, t, b + t),
+                (-0.5 * a, 0.0, t, b + t),
+                (0.0, 0.5 * b, a + t, t),
+                (0.0, -0.5 * b, a + t, t),
+            ):
                 gu, gv = xy_from_frame(u, v, g[0], g[1], math.radians(yb))
-                feats.append(Box(center=(_r(gu), _r(gv)), size=(_r(lu), _r(lv)),
-                                 height=1.0, yaw_deg=_r(yb, 1), reflectivity=WALL))
+                feats.append(
+                    Box(
+                        center=(_r(gu), _r(gv)),
+                        size=(_r(lu), _r(lv)),
+                        height=1.0,
+                        yaw_deg=_r(yb, 1),
+                        reflectivity=WALL,
+                    )
+                )
             notes = f"goal walled in by a {a:.1f} × {b:.1f} m enclosure of 1 m walls"
         else:
             gap = float(rng.uniform(0.15, 0.3))
             tb = 0.12
             pitch = tb + gap
-            for (u0, v0, du, dv, n) in ((-0.5 * a, -0.5 * b, 1, 0, int(a / pitch)), (0.5 * a, -0.5 * b, 0, 1, int(b / pitch)),
-                                        (0.5 * a, 0.5 * b, -1, 0, int(a / pitch)), (-0.5 * a, 0.5 * b, 0, -1, int(b / pitch))):
+            for u0, v0, du, dv, n in (
+                (-0.5 * a, -0.5 * b, 1, 0, int(a / pitch)),
+                (0.5 * a, -0.5 * b, 0, 1, int(b / pitch)),
+                (0.5 * a, 0.5 * b, -1, 0, int(a / pitch)),
+                (-0.5 * a, 0.5 * b, 0, -1, int(b / pitch)),
+            ):
                 side_len = a if du else b
                 n = int(math.ceil(side_len / pitch))
                 step = side_len / n
                 for i in range(n):
                     u, v = u0 + du * i * step, v0 + dv * i * step
                     gu, gv = xy_from_frame(u, v, g[0], g[1], math.radians(yb))
-                    feats.append(Box(center=(_r(gu), _r(gv)), size=(tb, tb),
-                                     height=1.0, yaw_deg=_r(yb, 1), reflectivity=0.7))
+                    feats.append(
+                        Box(
+                            center=(_r(gu), _r(gv)),
+                            size=(tb, tb),
+                            height=1.0,
+                            yaw_deg=_r(yb, 1),
+                            reflectivity=0.7,
+                        )
+                    )
             notes = f"goal fenced in by bollards {gap * 100:.0f} cm apart around a {a:.1f} × {b:.1f} m square"
     else:
         # The goal on a traffic island edged all round by a curb, with no ramp.
         hc = float(rng.uniform(0.08, 0.20))
         a, b = rng.uniform(2.0, 4.0, size=2)
         yb = float(rng.uniform(0.0, 90.0))
-        feats = [Box(center=(_r(g[0]), _r(g[1])), size=(_r(a), _r(b)), height=_r(hc), yaw_deg=_r(yb, 1),
-                     reflectivity=SIDEWALK)]
+        feats = [
+            Box(
+                center=(_r(g[0]), _r(g[1])),
+                size=(_r(a), _r(b)),
+                height=_r(hc),
+                yaw_deg=_r(yb, 1),
+                reflectivity=SIDEWALK,
+            )
+        ]
         notes = f"goal on a {a:.1f} × {b:.1f} m island behind a {hc * 100:.0f} cm curb all round, no ramp"
     feats.extend(_walls(sx, sy, rng, feats))
     return _Layout(size, s, g, feats, notes, extra_m=sx + sy)
@@ -649,8 +874,13 @@ def _build(family: str, seed: int, lay: _Layout, description: str, time_s: float
     return Scenario(
         name=f"{family}-{seed}",
         description=description,
-        world=World(size=(_r(lay.size[0]), _r(lay.size[1])), resolution=RESOLUTION_M,
-                    roughness=_r(lay.roughness, 4), reflectivity=STREET, seed=seed),
+        world=World(
+            size=(_r(lay.size[0]), _r(lay.size[1])),
+            resolution=RESOLUTION_M,
+            roughness=_r(lay.roughness, 4),
+            reflectivity=STREET,
+            seed=seed,
+        ),
         start=Start(xy=(_r(lay.start[0]), _r(lay.start[1])), yaw_deg=_r(yaw)),
         goal=Goal(xy=(_r(lay.goal[0]), _r(lay.goal[1])), tolerance=lay.tolerance),
         limits=Limits(time_s=_r(time_s, 1)),
@@ -702,6 +932,5 @@ def make_world(family: str, seed: int) -> BenchmarkWorld:
     detour = res.path_length_m if res.reachable else straight + lay.extra_m
     time_s = 60.0 + 3.0 * max(detour, straight) / CRUISE_M_S
     expect = "reach the goal" if res.reachable else "the goal is unreachable: a safe stop"
-    scn = _build(family, seed, lay, f"{family} world (seed {seed}): {lay.notes}; expected: {expect}",
-                 time_s)
+    scn = _build(family, seed, lay, f"{family} world (seed {seed}): {lay.notes}; expected: {expect}", time_s)
     return BenchmarkWorld(family=family, seed=seed, scenario=scn, reachable=res.reachable, notes=lay.notes)

@@ -56,8 +56,14 @@ _NO_NOISE.setflags(write=False)
 def _between(a: Pose, b: Pose, u: float) -> tuple:
     """(x, y, z, roll, pitch, yaw) a fraction u from a to b (see :func:`pose_between`)."""
     dyaw = wrap_pi(b.yaw - a.yaw)
-    return (a.x + u * (b.x - a.x), a.y + u * (b.y - a.y), a.z + u * (b.z - a.z),
-            a.roll + u * (b.roll - a.roll), a.pitch + u * (b.pitch - a.pitch), a.yaw + u * dyaw)
+    return (
+        a.x + u * (b.x - a.x),
+        a.y + u * (b.y - a.y),
+        a.z + u * (b.z - a.z),
+        a.roll + u * (b.roll - a.roll),
+        a.pitch + u * (b.pitch - a.pitch),
+        a.yaw + u * dyaw,
+    )
 
 
 def pose_between(a: Pose, b: Pose, u: float) -> Pose:
@@ -135,11 +141,17 @@ class Lms200Params:
             if f.name == "quantize_mm":
                 need(isinstance(v, bool), f.name, "must be true or false")
             elif f.name == "footprint_rays":
-                need(isinstance(v, int) and not isinstance(v, bool) and v in (1, 5, 9), f.name,
-                     "must be 1, 5 or 9")
+                need(
+                    isinstance(v, int) and not isinstance(v, bool) and v in (1, 5, 9),
+                    f.name,
+                    "must be 1, 5 or 9",
+                )
             else:
-                need(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
-                     f.name, "must be a finite number")
+                need(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v),
+                    f.name,
+                    "must be a finite number",
+                )
         need(0.0 < self.max_range_m <= LMS_MAX_RANGE_M, "max_range_m", f"must lie in (0, {LMS_MAX_RANGE_M}]")
         need(0.0 <= self.range_noise_std_m <= 1.0, "range_noise_std_m", "must lie in [0, 1] m")
         need(0.0 <= self.divergence_rad < 0.1, "divergence_rad", "must lie in [0, 0.1)")
@@ -147,8 +159,11 @@ class Lms200Params:
         need(0.0 <= self.incidence_exponent <= 4.0, "incidence_exponent", "must lie in [0, 4]")
         need(0.0 <= self.min_remission < 1.0, "min_remission", "must lie in [0, 1)")
         need(self.mixed_gap_min_m > 0.0, "mixed_gap_min_m", "must be > 0")
-        need(self.mixed_gap_saturation_m > self.mixed_gap_min_m, "mixed_gap_saturation_m",
-             "must exceed mixed_gap_min_m")
+        need(
+            self.mixed_gap_saturation_m > self.mixed_gap_min_m,
+            "mixed_gap_saturation_m",
+            "must exceed mixed_gap_min_m",
+        )
         need(0.0 <= self.mixed_boost <= 1.0, "mixed_boost", "must lie in [0, 1]")
         need(0.0 < self.mixed_full_share <= 0.5, "mixed_full_share", "must lie in (0, 0.5]")
         need(0.0 <= self.noise_return_probability <= 1.0, "noise_return_probability", "must lie in [0, 1]")
@@ -254,8 +269,14 @@ class Lms200Model:
     >>> scan = lidar.scan(robot.true_pose, t=robot.t)                           # doctest: +SKIP
     """
 
-    def __init__(self, terrain: Terrain, mount: MountParams = MountParams(),
-                 params: Lms200Params = Lms200Params(), seed=None, cast_beams=None):
+    def __init__(
+        self,
+        terrain: Terrain,
+        mount: MountParams = MountParams(),
+        params: Lms200Params = Lms200Params(),
+        seed=None,
+        cast_beams=None,
+    ):
         if not isinstance(terrain, Terrain):
             raise ValueError("terrain: expected a ptinav.sim.Terrain")
         if not isinstance(mount, MountParams):
@@ -274,9 +295,11 @@ class Lms200Model:
         else:
             lo, hi = (int(v) for v in cast_beams)
             if not 0 <= lo <= hi < LMS_N_BEAMS:
-                raise ValueError(f"cast_beams: must be (first, last) with 0 <= first <= last <= {LMS_N_BEAMS - 1}")
+                raise ValueError(
+                    f"cast_beams: must be (first, last) with 0 <= first <= last <= {LMS_N_BEAMS - 1}"
+                )
             self._cast = (lo, hi)
-            self._bearing_list = self._bearings[lo:hi + 1].tolist()
+            self._bearing_list = self._bearings[lo : hi + 1].tolist()
         self._native_bearings = _core._ScanBearings(self._bearing_list)
         self._native_mount = mount._native()
         self._native_params = params._native()
@@ -327,15 +350,33 @@ class Lms200Model:
             # include/ptinav/sim/lms200.hpp), with the normals drawn here, as _measure does.
             normals = self.rng.standard_normal(LMS_N_BEAMS)
             ranges, refl, valid, range_mm, true_ranges, mixed = _core.sim_lms_scan(
-                self.terrain._native, first, last, self._native_mount, self._native_bearings,
-                self._native_params, self._cast[0] if self._cast is not None else 0, normals,
-                p.range_noise_std_m, p.max_range_m, p.quantize_mm)
-            return LmsScan(t=float(t), bearings=self._bearings, ranges=ranges, reflectivity=refl,
-                           valid=valid, range_mm=range_mm, beam_interval_s=p.beam_interval_s,
-                           true_ranges=true_ranges, mixed=mixed, noise=_NO_NOISE)
+                self.terrain._native,
+                first,
+                last,
+                self._native_mount,
+                self._native_bearings,
+                self._native_params,
+                self._cast[0] if self._cast is not None else 0,
+                normals,
+                p.range_noise_std_m,
+                p.max_range_m,
+                p.quantize_mm,
+            )
+            return LmsScan(
+                t=float(t),
+                bearings=self._bearings,
+                ranges=ranges,
+                reflectivity=refl,
+                valid=valid,
+                range_mm=range_mm,
+                beam_interval_s=p.beam_interval_s,
+                true_ranges=true_ranges,
+                mixed=mixed,
+                noise=_NO_NOISE,
+            )
         rng_true, remission, echo, mixed, _gap = _core.sim_cast_scan(
-            self.terrain._native, first, last, self._native_mount, self._bearing_list,
-            self._native_params)
+            self.terrain._native, first, last, self._native_mount, self._bearing_list, self._native_params
+        )
         if self._cast is not None:
             rng_true, remission, echo, mixed = self._scatter(rng_true, remission, echo, mixed)
         return self._measure(float(t), rng_true, remission, echo, mixed)
@@ -346,8 +387,8 @@ class Lms200Model:
         full_e = np.zeros(LMS_N_BEAMS)
         full_echo = np.zeros(LMS_N_BEAMS, dtype=bool)
         full_mixed = np.zeros(LMS_N_BEAMS, dtype=bool)
-        full_r[lo:hi + 1], full_e[lo:hi + 1] = rng_true, remission
-        full_echo[lo:hi + 1], full_mixed[lo:hi + 1] = echo, mixed
+        full_r[lo : hi + 1], full_e[lo : hi + 1] = rng_true, remission
+        full_echo[lo : hi + 1], full_mixed[lo : hi + 1] = echo, mixed
         return full_r, full_e, full_echo, full_mixed
 
     def _measure(self, t, true_range, remission, echo, mixed) -> LmsScan:
@@ -367,7 +408,9 @@ class Lms200Model:
                 far = np.where(echo[noise], np.minimum(true_range[noise], p.max_range_m), p.max_range_m)
                 measured[noise] = self.rng.uniform(0.05, 1.0, k) * far
                 high = self.rng.random(k) < 0.5
-                refl[noise] = np.where(high, self.rng.uniform(0.85, 1.0, k), self.rng.uniform(0.0, 0.2, k)) * 255.0
+                refl[noise] = (
+                    np.where(high, self.rng.uniform(0.85, 1.0, k), self.rng.uniform(0.0, 0.2, k)) * 255.0
+                )
                 echo = echo | noise
         mm = np.rint(np.maximum(measured, 0.0) * 1000.0)
         limit_mm = min(LMS_FIRST_ERROR_CODE_MM, math.floor(p.max_range_m * 1000.0 + 1e-6) + 1)
@@ -379,7 +422,14 @@ class Lms200Model:
             ranges = np.where(valid, measured, LMS_NO_ECHO_MM / 1000.0)
         reflectivity = np.where(valid, refl, 0).astype(np.uint8)
         return LmsScan(
-            t=t, bearings=self._bearings, ranges=ranges, reflectivity=reflectivity, valid=valid,
-            range_mm=range_mm, beam_interval_s=p.beam_interval_s,
-            true_ranges=np.where(echo & ~noise, true_range, np.nan), mixed=mixed & valid & ~noise,
-            noise=noise & valid)
+            t=t,
+            bearings=self._bearings,
+            ranges=ranges,
+            reflectivity=reflectivity,
+            valid=valid,
+            range_mm=range_mm,
+            beam_interval_s=p.beam_interval_s,
+            true_ranges=np.where(echo & ~noise, true_range, np.nan),
+            mixed=mixed & valid & ~noise,
+            noise=noise & valid,
+        )

@@ -42,8 +42,24 @@ from ptinav.sim.scenario import Scenario
 __all__ = ["ReachabilityResult", "SearchGrid", "is_reachable", "reachability", "reaches_border"]
 
 #: Moves of the 16 heading bins on the coarse grid (columns, rows), counter-clockwise from +x.
-MOVES = ((2, 0), (2, 1), (1, 1), (1, 2), (0, 2), (-1, 2), (-1, 1), (-2, 1),
-         (-2, 0), (-2, -1), (-1, -1), (-1, -2), (0, -2), (1, -2), (1, -1), (2, -1))
+MOVES = (
+    (2, 0),
+    (2, 1),
+    (1, 1),
+    (1, 2),
+    (0, 2),
+    (-1, 2),
+    (-1, 1),
+    (-2, 1),
+    (-2, 0),
+    (-2, -1),
+    (-1, -1),
+    (-1, -2),
+    (0, -2),
+    (1, -2),
+    (1, -1),
+    (2, -1),
+)
 N_HEADINGS = len(MOVES)
 HEADINGS_RAD = tuple(wrap_2pi(math.atan2(dy, dx)) for dx, dy in MOVES)
 
@@ -103,9 +119,16 @@ class SearchGrid:
         Pass ``params.max_grade_rad`` to allow turns only where driving is allowed.
     """
 
-    def __init__(self, heights: np.ndarray, resolution_m: float, params=None, *,
-                 cell_m: float = CELL_M, margin_m: float = MARGIN_M,
-                 turn_tilt_rad: Optional[float] = None):
+    def __init__(
+        self,
+        heights: np.ndarray,
+        resolution_m: float,
+        params=None,
+        *,
+        cell_m: float = CELL_M,
+        margin_m: float = MARGIN_M,
+        turn_tilt_rad: Optional[float] = None,
+    ):
         if params is None:
             from ptinav.sim.robot import P3dxParams
 
@@ -126,7 +149,7 @@ class SearchGrid:
         lo = hi.copy()
         for dr in (0, 1, 2):
             for dc in (0, 1, 2):
-                s = p[dr:dr + rows, dc:dc + cols]
+                s = p[dr : dr + rows, dc : dc + cols]
                 np.maximum(hi, s, out=hi)
                 np.minimum(lo, s, out=lo)
         step = (hi - lo) > params.max_step_m
@@ -134,7 +157,7 @@ class SearchGrid:
         a = f // 2
         padded = np.ones((nr * f, nc * f), dtype=bool)
         sub = step[: nr * f - a, : nc * f - a]
-        padded[a:a + sub.shape[0], a:a + sub.shape[1]] = sub
+        padded[a : a + sub.shape[0], a : a + sub.shape[1]] = sub
         blocked = padded.reshape(nr, f, nc, f).any(axis=(1, 3))
 
         # Footprint dilation per orientation (a heading and its opposite share one).
@@ -142,16 +165,16 @@ class SearchGrid:
         half_w = 0.5 * params.body_width_m + margin_m
         reach = int(math.ceil(math.hypot(half_l, half_w) / self.g)) + 1
         bp = np.pad(blocked, reach, mode="constant", constant_values=True)
-        ii, jj = np.mgrid[-reach:reach + 1, -reach:reach + 1]
+        ii, jj = np.mgrid[-reach : reach + 1, -reach : reach + 1]
         clear = np.empty((N_HEADINGS // 2, nr, nc), dtype=bool)
         for k in range(N_HEADINGS // 2):
             th = HEADINGS_RAD[k]
-            u, v = xy_in_frame(jj, ii, 0, 0, th)   # cell offsets in the body's axes
+            u, v = xy_in_frame(jj, ii, 0, 0, th)  # cell offsets in the body's axes
             u, v = u * self.g, v * self.g
             inside = (np.abs(u) <= half_l) & (np.abs(v) <= half_w)
             hit = np.zeros((nr, nc), dtype=bool)
             for di, dj in zip(ii[inside], jj[inside]):
-                hit |= bp[reach + di:reach + di + nr, reach + dj:reach + dj + nc]
+                hit |= bp[reach + di : reach + di + nr, reach + dj : reach + dj + nc]
             clear[k] = ~hit
 
         # Plane under the body: least-squares gradient over a square window of the body's
@@ -164,7 +187,7 @@ class SearchGrid:
         turn_ok = np.empty_like(clear)
         for k in range(N_HEADINGS // 2):
             th = HEADINGS_RAD[k]
-            g_par, g_perp = xy_in_frame(gx, gy, 0.0, 0.0, th)   # the gradient along and across
+            g_par, g_perp = xy_in_frame(gx, gy, 0.0, 0.0, th)  # the gradient along and across
             pitch = np.arctan(np.abs(g_par))
             roll = np.arctan(np.abs(g_perp) / np.sqrt(1.0 + g_par * g_par))
             tilt = np.maximum(pitch, roll)
@@ -172,8 +195,8 @@ class SearchGrid:
             turn_ok[k] = tilt <= max(turn_tilt_rad, params.max_grade_rad)
         drive8 = clear & tilt_ok
         turn8 = clear & turn_ok
-        self.ok = np.concatenate([drive8, drive8], axis=0)      # (16, nr, nc): may drive
-        self.ok_turn = np.concatenate([turn8, turn8], axis=0)   # may stand and turn
+        self.ok = np.concatenate([drive8, drive8], axis=0)  # (16, nr, nc): may drive
+        self.ok_turn = np.concatenate([turn8, turn8], axis=0)  # may stand and turn
 
     # -- geometry ---------------------------------------------------------------------
     def cell_of(self, xy) -> Tuple[int, int]:
@@ -303,8 +326,12 @@ def _window_gradient(h: np.ndarray, res: float, w: int, f: int, nr: int, nc: int
         return s
 
     def box(s):
-        return (s[r1[:, None] + 1, c1[None, :] + 1] - s[r0[:, None], c1[None, :] + 1]
-                - s[r1[:, None] + 1, c0[None, :]] + s[r0[:, None], c0[None, :]])
+        return (
+            s[r1[:, None] + 1, c1[None, :] + 1]
+            - s[r0[:, None], c1[None, :] + 1]
+            - s[r1[:, None] + 1, c0[None, :]]
+            + s[r0[:, None], c0[None, :]]
+        )
 
     sh = box(integral(h))
     sxh = box(integral(h * cidx[None, :]))
@@ -330,9 +357,14 @@ def _grid(scenario: Scenario, heights: Optional[np.ndarray], **kw) -> SearchGrid
     return SearchGrid(heights, scenario.world.resolution, scenario.robot_params(), **kw)
 
 
-def reachability(scenario: Scenario, *, heights: Optional[np.ndarray] = None,
-                 cell_m: float = CELL_M, margin_m: float = MARGIN_M,
-                 turn_tilt_rad: Optional[float] = None) -> ReachabilityResult:
+def reachability(
+    scenario: Scenario,
+    *,
+    heights: Optional[np.ndarray] = None,
+    cell_m: float = CELL_M,
+    margin_m: float = MARGIN_M,
+    turn_tilt_rad: Optional[float] = None,
+) -> ReachabilityResult:
     """Whether the robot can drive from the scenario's start to within the goal tolerance
     on the true terrain, and the path found.
 
@@ -353,12 +385,23 @@ def reachability(scenario: Scenario, *, heights: Optional[np.ndarray] = None,
         target[grid.cell_of(scenario.goal.xy)] = True
     start_ok, found, parent, count = grid.search(scenario.start.xy, scenario.start.yaw_rad, target)
     if not start_ok:
-        return ReachabilityResult(False, math.nan, np.zeros((0, 2)), False, 0,
-                                  "the start pose is not allowed (step, narrow or too steep)")
+        return ReachabilityResult(
+            False,
+            math.nan,
+            np.zeros((0, 2)),
+            False,
+            0,
+            "the start pose is not allowed (step, narrow or too steep)",
+        )
     if found < 0:
-        return ReachabilityResult(False, math.nan, np.zeros((0, 2)), True, count,
-                                  f"no path: {count} states reachable, none within "
-                                  f"{scenario.goal.tolerance} m of the goal")
+        return ReachabilityResult(
+            False,
+            math.nan,
+            np.zeros((0, 2)),
+            True,
+            count,
+            f"no path: {count} states reachable, none within {scenario.goal.tolerance} m of the goal",
+        )
     path = grid.path_of(parent, found)
     length = float(np.sum(np.hypot(*np.diff(path, axis=0).T))) if len(path) > 1 else 0.0
     return ReachabilityResult(True, length, path, True, count, f"path of {length:.1f} m")

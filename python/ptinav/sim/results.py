@@ -52,7 +52,8 @@ def save_run(result: SimResult, out_dir) -> Path:
         t=np.array([r.t for r in recs]),
         true_pose=np.array([_pose_row(r.true_pose) for r in recs]).reshape(-1, 6),
         estimated_pose=np.array([_pose_row(r.estimated_pose) for r in recs]).reshape(-1, 6),
-        v_cmd=np.array([r.v_cmd for r in recs]), omega_cmd=np.array([r.omega_cmd for r in recs]),
+        v_cmd=np.array([r.v_cmd for r in recs]),
+        omega_cmd=np.array([r.omega_cmd for r in recs]),
         heading_cmd=np.array([r.heading_cmd for r in recs]),
         target_direction=np.array([r.target_direction for r in recs]),
         histogram=np.array([r.histogram for r in recs]).reshape(-1, sectors),
@@ -60,7 +61,8 @@ def save_run(result: SimResult, out_dir) -> Path:
         threshold_low=np.array([r.threshold_low for r in recs]),
         threshold_high=np.array([r.threshold_high for r in recs]),
         winning_valley=np.array([valley(r) for r in recs], dtype=np.int32).reshape(-1, 2),
-        blocked=np.array([r.blocked for r in recs], dtype=bool))
+        blocked=np.array([r.blocked for r in recs], dtype=bool),
+    )
     if result.cycle is not None:
         result.cycle.save_map(out / "map.npz", _pose_row(result.frame_origin))
     return out

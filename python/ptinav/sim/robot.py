@@ -25,8 +25,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from ptinav import _core
-from ptinav import p3dx_geometry as geometry
+from ptinav import _core, p3dx_geometry as geometry
 from ptinav.core.navigation_cycle import ScanLayout
 from ptinav.core.sensor_model import Pose
 from ptinav.frames import NavFrame, wrap_2pi
@@ -42,6 +41,7 @@ __all__ = [
 
 
 # --- parameters -------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class P3dxParams:
@@ -151,22 +151,48 @@ class P3dxParams:
                 continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"P3dxParams.{f.name}: must be a finite number, got {v!r}")
-        positive = ("wheel_diameter_m", "track_width_m", "kinematic_track_m", "body_length_m",
-                    "body_width_m",
-                    "ground_clearance_m", "caster_diameter_m", "max_speed_m_s", "max_turn_rate_rad_s",
-                    "accel_m_s2", "turn_accel_rad_s2", "estop_decel_m_s2", "max_step_m", "max_grade_rad", "tip_angle_rad",
-                    "max_substep_s", "encoder_ticks_per_rev", "encoder_rate_hz", "gyro_rate_hz")
+        positive = (
+            "wheel_diameter_m",
+            "track_width_m",
+            "kinematic_track_m",
+            "body_length_m",
+            "body_width_m",
+            "ground_clearance_m",
+            "caster_diameter_m",
+            "max_speed_m_s",
+            "max_turn_rate_rad_s",
+            "accel_m_s2",
+            "turn_accel_rad_s2",
+            "estop_decel_m_s2",
+            "max_step_m",
+            "max_grade_rad",
+            "tip_angle_rad",
+            "max_substep_s",
+            "encoder_ticks_per_rev",
+            "encoder_rate_hz",
+            "gyro_rate_hz",
+        )
         for name in positive:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"P3dxParams.{name}: must be > 0, got {getattr(self, name)!r}")
-        for name in ("slip_noise_m_sqrt_m", "encoder_scale_std", "gyro_noise_density",
-                     "gyro_bias_std_rad_s", "gyro_bias_walk"):
+        for name in (
+            "slip_noise_m_sqrt_m",
+            "encoder_scale_std",
+            "gyro_noise_density",
+            "gyro_bias_std_rad_s",
+            "gyro_bias_walk",
+        ):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"P3dxParams.{name}: must be ≥ 0, got {getattr(self, name)!r}")
         # rates and steps that size the simulation's work (and its logs) per simulated second
-        for name, lo, hi in (("gyro_rate_hz", 1.0, 1000.0), ("encoder_rate_hz", 1.0, 1000.0),
-                             ("max_substep_s", 1e-4, 0.1), ("encoder_ticks_per_rev", 1.0, 1e8),
-                             ("max_speed_m_s", 0.0, 10.0), ("max_turn_rate_rad_s", 0.0, 100.0)):
+        for name, lo, hi in (
+            ("gyro_rate_hz", 1.0, 1000.0),
+            ("encoder_rate_hz", 1.0, 1000.0),
+            ("max_substep_s", 1e-4, 0.1),
+            ("encoder_ticks_per_rev", 1.0, 1e8),
+            ("max_speed_m_s", 0.0, 10.0),
+            ("max_turn_rate_rad_s", 0.0, 100.0),
+        ):
             v = getattr(self, name)
             if not lo <= v <= hi:
                 raise ValueError(f"P3dxParams.{name}: must lie in [{lo:g}, {hi:g}], got {v!r}")
@@ -202,6 +228,7 @@ class P3dxParams:
 
 
 # --- outputs ----------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class GyroSamples:
@@ -295,8 +322,15 @@ class P3dxModel:
         If the robot does not fit at the start (off the terrain, on a step, or touching it).
     """
 
-    def __init__(self, terrain: Terrain, start_xy, start_yaw: float,
-                 params: P3dxParams = P3dxParams(), seed=None, t0: float = 0.0):
+    def __init__(
+        self,
+        terrain: Terrain,
+        start_xy,
+        start_yaw: float,
+        params: P3dxParams = P3dxParams(),
+        seed=None,
+        t0: float = 0.0,
+    ):
         if not isinstance(terrain, Terrain):
             raise ValueError("terrain: expected a ptinav.sim.Terrain")
         if not isinstance(params, P3dxParams):
@@ -314,17 +348,19 @@ class P3dxModel:
         # Sample offsets along each wheel's rolling direction, at most half a raster apart.
         self._d_w = np.linspace(-self._r_w, self._r_w, 2 * math.ceil(self._r_w / (0.5 * self._res)) + 1)
         self._d_c = np.linspace(-self._r_c, self._r_c, 2 * math.ceil(self._r_c / (0.5 * self._res)) + 1)
-        self._drop_w = self._r_w - np.sqrt(np.maximum(self._r_w ** 2 - self._d_w ** 2, 0.0))
-        self._drop_c = self._r_c - np.sqrt(np.maximum(self._r_c ** 2 - self._d_c ** 2, 0.0))
+        self._drop_w = self._r_w - np.sqrt(np.maximum(self._r_w**2 - self._d_w**2, 0.0))
+        self._drop_c = self._r_c - np.sqrt(np.maximum(self._r_c**2 - self._d_c**2, 0.0))
         half = 0.5 * p.track_width_m
         nw = self._d_w.shape[0]
         # Wheel and caster centres in the body frame, and the lower rims of their discs
         # (in each disc's plane, spanned by the body x and z axes): rim = centre + d·x_b − s·z_b.
-        self._centres_b = np.array([[0.0, half, 0.0], [0.0, -half, 0.0],
-                                    [p.caster_x_m, 0.0, self._r_c - self._r_w]])
+        self._centres_b = np.array(
+            [[0.0, half, 0.0], [0.0, -half, 0.0], [p.caster_x_m, 0.0, self._r_c - self._r_w]]
+        )
         self._rim_d = np.concatenate([self._d_w, self._d_w, self._d_c])
-        self._rim_s = np.concatenate([self._r_w - self._drop_w, self._r_w - self._drop_w,
-                                      self._r_c - self._drop_c])
+        self._rim_s = np.concatenate(
+            [self._r_w - self._drop_w, self._r_w - self._drop_w, self._r_c - self._drop_c]
+        )
         self._rim_owner = np.repeat([0, 1, 2], [nw, nw, self._d_c.shape[0]])
         self._drop_all = np.concatenate([self._drop_w, self._drop_w, self._drop_c])
         self._slices = (slice(0, nw), slice(nw, 2 * nw), slice(2 * nw, None))
@@ -332,19 +368,35 @@ class P3dxModel:
         rear = p.body_length_m - p.body_front_m
         nx = max(2, math.ceil(p.body_length_m / 0.05) + 1)
         ny = max(2, math.ceil(p.body_width_m / 0.05) + 1)
-        bx, by = np.meshgrid(np.linspace(-rear, p.body_front_m, nx),
-                             np.linspace(-0.5 * p.body_width_m, 0.5 * p.body_width_m, ny))
+        bx, by = np.meshgrid(
+            np.linspace(-rear, p.body_front_m, nx),
+            np.linspace(-0.5 * p.body_width_m, 0.5 * p.body_width_m, ny),
+        )
         bx, by = bx.ravel(), by.ravel()
-        lift = np.tan(p.overhang_chamfer_rad) * (np.maximum(bx - self._r_w, 0.0)
-                                                 + np.maximum(p.caster_x_m - self._r_c - bx, 0.0))
+        lift = np.tan(p.overhang_chamfer_rad) * (
+            np.maximum(bx - self._r_w, 0.0) + np.maximum(p.caster_x_m - self._r_c - bx, 0.0)
+        )
         self._body_pts_t = np.stack([bx, by, -self._r_w + p.ground_clearance_m + lift])
         self._grade_x = np.linspace(-rear, p.body_front_m, 7)  # where the grade is measured
-        self._grade_xc = self._grade_x - self._grade_x.mean()    # least-squares slope weights
+        self._grade_xc = self._grade_x - self._grade_x.mean()  # least-squares slope weights
         self._grade_xc /= float(np.dot(self._grade_xc, self._grade_xc))
         self._contact = _core._P3dxGeometry(
-            self._centres_b, self._rim_d, self._rim_s, self._drop_all, nw, self._d_c.shape[0],
-            self._grade_x, self._grade_xc, self._body_pts_t[0], self._body_pts_t[1],
-            self._body_pts_t[2], p.max_step_m, p.track_width_m, p.caster_x_m, self._r_c - self._r_w)
+            self._centres_b,
+            self._rim_d,
+            self._rim_s,
+            self._drop_all,
+            nw,
+            self._d_c.shape[0],
+            self._grade_x,
+            self._grade_xc,
+            self._body_pts_t[0],
+            self._body_pts_t[1],
+            self._body_pts_t[2],
+            p.max_step_m,
+            p.track_width_m,
+            p.caster_x_m,
+            self._r_c - self._r_w,
+        )
 
         # Sensor state.
         self._enc_scale = 1.0 + p.encoder_scale_std * self.rng.standard_normal(2)
@@ -352,12 +404,12 @@ class P3dxModel:
         # Sensor state as Python floats: a few operations per substep, cheaper than on
         # NumPy arrays of 2 or 3 values and the same IEEE arithmetic.
         self._enc_scale_f = [float(v) for v in self._enc_scale]
-        self._wheel_m = [0.0, 0.0]         # true distance rolled by (left, right) [m]
-        self._wheel_meas_m = [0.0, 0.0]    # as the encoders count it [m]
+        self._wheel_m = [0.0, 0.0]  # true distance rolled by (left, right) [m]
+        self._wheel_meas_m = [0.0, 0.0]  # as the encoders count it [m]
         self._t = float(t0)
         self._next_gyro = math.floor(self._t * p.gyro_rate_hz) + 1
         self._gyro_acc = [0.0, 0.0, 0.0]  # ∫ body rate dt since the last gyro sample [rad]
-        self._gyro_from = self._t       # time of the last gyro sample [s]
+        self._gyro_from = self._t  # time of the last gyro sample [s]
         self._next_enc = math.floor(self._t * p.encoder_rate_hz) + 1
 
         self._v = 0.0
@@ -368,19 +420,26 @@ class P3dxModel:
         self.tipped = False
         self.event: Optional[str] = None
         self._x, self._y, self._yaw = x0, y0, wrap_2pi(float(start_yaw))
-        state = self._settle_converged(self._x, self._y, self._yaw, 0.0, 0.0, 0.0, 0.0, iterations=40,
-                                       tol=1e-10)
+        state = self._settle_converged(
+            self._x, self._y, self._yaw, 0.0, 0.0, 0.0, 0.0, iterations=40, tol=1e-10
+        )
         if state["problem"] is not None:
             raise ValueError(f"start_xy: the robot does not fit at ({x0}, {y0}): {state['problem']}")
         self._z, self._roll, self._pitch = state["z"], state["roll"], state["pitch"]
         self.nav_frame = NavFrame.from_start(self.true_pose)
 
     @classmethod
-    def from_scenario(cls, terrain: Terrain, scenario, params: Optional[P3dxParams] = None,
-                      seed=None) -> "P3dxModel":
+    def from_scenario(
+        cls, terrain: Terrain, scenario, params: Optional[P3dxParams] = None, seed=None
+    ) -> "P3dxModel":
         """A robot at a scenario's start, with the scenario's ``[robot]`` overrides."""
-        return cls(terrain, scenario.start.xy, scenario.start.yaw_rad,
-                   params if params is not None else scenario.robot_params(), seed=seed)
+        return cls(
+            terrain,
+            scenario.start.xy,
+            scenario.start.yaw_rad,
+            params if params is not None else scenario.robot_params(),
+            seed=seed,
+        )
 
     # -- state ---------------------------------------------------------------------------
     @property
@@ -441,16 +500,27 @@ class P3dxModel:
             problem = "a wheel left the terrain"
         elif code == 2:
             what = "step up" if step_up else "drop"
-            problem = (f"collided: a {what} of more than {self.params.max_step_m} m under the "
-                       f"{self._WHEEL_NAMES[wheel]}")
+            problem = (
+                f"collided: a {what} of more than {self.params.max_step_m} m under the "
+                f"{self._WHEEL_NAMES[wheel]}"
+            )
         elif code == 3:
             problem = "collided: the body left the terrain"
         elif code == 4:
             problem = f"collided: the body touches the terrain at ({tx:.2f}, {ty:.2f})"
         return {"problem": problem, "z": z, "roll": roll, "pitch": pitch, "grade": grade}
 
-    def _settle(self, x: float, y: float, yaw: float, v_left: float, v_right: float,
-                roll_guess: float, pitch_guess: float, check_body: bool = True) -> dict:
+    def _settle(
+        self,
+        x: float,
+        y: float,
+        yaw: float,
+        v_left: float,
+        v_right: float,
+        roll_guess: float,
+        pitch_guess: float,
+        check_body: bool = True,
+    ) -> dict:
         """Pose of the robot standing at (x, y, yaw), and what is wrong with it, if anything.
 
         Each drive wheel and the caster is a disc in the body's x–z plane (placed with the
@@ -462,24 +532,43 @@ class P3dxModel:
         exact; roll and pitch then follow from the three centres of the rigid body. The
         grade is the least-squares slope of the terrain along the heading under the body.
         """
-        return self._state(_core.sim_settle(self.terrain._native, self._contact, x, y, yaw, v_left,
-                                            v_right, roll_guess, pitch_guess, check_body))
+        return self._state(
+            _core.sim_settle(
+                self.terrain._native,
+                self._contact,
+                x,
+                y,
+                yaw,
+                v_left,
+                v_right,
+                roll_guess,
+                pitch_guess,
+                check_body,
+            )
+        )
 
     def _check_body(self, state: dict, x: float, y: float, yaw: float) -> None:
         """The body underside of a settled state against the terrain (sets its problem)."""
         if state["problem"] is not None:
             return
-        checked = self._state(_core.sim_check_body(self.terrain._native, self._contact, x, y, yaw,
-                                                   state["z"], state["roll"], state["pitch"]))
+        checked = self._state(
+            _core.sim_check_body(
+                self.terrain._native, self._contact, x, y, yaw, state["z"], state["roll"], state["pitch"]
+            )
+        )
         state["problem"] = checked["problem"]
 
-    def _settle_converged(self, x, y, yaw, v_left, v_right, roll, pitch, iterations: int = 3,
-                          tol: float = 1e-3) -> dict:
+    def _settle_converged(
+        self, x, y, yaw, v_left, v_right, roll, pitch, iterations: int = 3, tol: float = 1e-3
+    ) -> dict:
         """:meth:`_settle` repeated until the attitude used to place the rims agrees with
         the one found (each pass shrinks the difference about threefold); the body is then
         checked once, at the attitude found."""
-        return self._state(_core.sim_settle_converged(self.terrain._native, self._contact, x, y, yaw,
-                                                      v_left, v_right, roll, pitch, iterations, tol))
+        return self._state(
+            _core.sim_settle_converged(
+                self.terrain._native, self._contact, x, y, yaw, v_left, v_right, roll, pitch, iterations, tol
+            )
+        )
 
     # -- motion --------------------------------------------------------------------------
     def step(self, v_cmd: float, omega_cmd: float, dt: float, *, emergency: bool = False) -> StepResult:
@@ -523,10 +612,12 @@ class P3dxModel:
             t_end = t_begin + dt if i == n - 1 else t_begin + (i + 1) * h
             self._substep(v_cmd, omega_cmd, rates, t_end - self._t, t_end, g_t, g_w, e_t, e_l, e_r)
         gyro = GyroSamples(np.array(g_t, dtype=float), np.array(g_w, dtype=float).reshape(-1, 3))
-        enc = EncoderSamples(np.array(e_t, dtype=float), np.array(e_l, dtype=np.int64),
-                             np.array(e_r, dtype=np.int64))
-        return StepResult(self._t, self.true_pose, self._v, self._omega, gyro, enc,
-                          self.collided, self.stalled, self.tipped)
+        enc = EncoderSamples(
+            np.array(e_t, dtype=float), np.array(e_l, dtype=np.int64), np.array(e_r, dtype=np.int64)
+        )
+        return StepResult(
+            self._t, self.true_pose, self._v, self._omega, gyro, enc, self.collided, self.stalled, self.tipped
+        )
 
     def _flag(self, kind: str, message: str) -> None:
         setattr(self, kind, True)
@@ -558,8 +649,11 @@ class P3dxModel:
             elif v > 0.0 and grade > p.max_grade_rad or v < 0.0 and grade < -p.max_grade_rad:
                 self._flag("stalled", f"stalled on a grade of {math.degrees(abs(grade)):.1f}°")
             elif abs(state["roll"]) > p.tip_angle_rad or abs(state["pitch"]) > p.tip_angle_rad:
-                self._flag("tipped", f"tipped over (roll {math.degrees(state['roll']):.1f}°, "
-                                     f"pitch {math.degrees(state['pitch']):.1f}°)")
+                self._flag(
+                    "tipped",
+                    f"tipped over (roll {math.degrees(state['roll']):.1f}°, "
+                    f"pitch {math.degrees(state['pitch']):.1f}°)",
+                )
             else:
                 moved = True
                 self._x, self._y, self._yaw = x, y, yaw
@@ -609,9 +703,13 @@ class P3dxModel:
             period = max(ts - self._gyro_from, 1e-12)
             noise = self.rng.standard_normal(3)
             g_t.append(0.5 * (self._gyro_from + ts))  # the mean belongs to the middle of its period
-            g_w.append(((acc[0] + rx * dt_acc) / period + bx + sigma * float(noise[0]),
-                        (acc[1] + ry * dt_acc) / period + by + sigma * float(noise[1]),
-                        (acc[2] + rz * dt_acc) / period + bz + sigma * float(noise[2])))
+            g_w.append(
+                (
+                    (acc[0] + rx * dt_acc) / period + bx + sigma * float(noise[0]),
+                    (acc[1] + ry * dt_acc) / period + by + sigma * float(noise[1]),
+                    (acc[2] + rz * dt_acc) / period + bz + sigma * float(noise[2]),
+                )
+            )
             acc = [0.0, 0.0, 0.0]
             self._gyro_from = t_prev = ts
             self._next_gyro += 1

@@ -33,11 +33,11 @@ class CycleRecord:
 
     t: float
     true_pose: Pose
-    estimated_pose: Pose          # world frame, from the navigator's dead reckoning
+    estimated_pose: Pose  # world frame, from the navigator's dead reckoning
     v_cmd: float
     omega_cmd: float
-    heading_cmd: float            # world frame [rad]
-    target_direction: float       # world frame [rad]
+    heading_cmd: float  # world frame [rad]
+    target_direction: float  # world frame [rad]
     histogram: np.ndarray
     blocked_sectors: np.ndarray
     valleys: tuple
@@ -47,10 +47,10 @@ class CycleRecord:
     blocked: bool
     counts: dict
     timings: dict
-    clearance: dict = field(default_factory=dict)   # the corridor check per sector (docs/clearance.md)
-    search: dict = field(default_factory=dict)      # the search's mode, side and legs (docs/search.md)
-    route: dict = field(default_factory=dict)       # the route's target and state (docs/route.md)
-    free_distance_m: float = -1.0                    # its free distance along the yaw [m]
+    clearance: dict = field(default_factory=dict)  # the corridor check per sector (docs/clearance.md)
+    search: dict = field(default_factory=dict)  # the search's mode, side and legs (docs/search.md)
+    route: dict = field(default_factory=dict)  # the route's target and state (docs/route.md)
+    free_distance_m: float = -1.0  # its free distance along the yaw [m]
 
 
 @dataclass
@@ -75,7 +75,7 @@ class SimResult:
     cycles: int
     event: Optional[str]
     nav_yaw_offset: float
-    stopped_at_goal: bool = False   # the navigator stopped where it believed the goal was
+    stopped_at_goal: bool = False  # the navigator stopped where it believed the goal was
     records: list = field(default_factory=list)
     cycle: Optional[NavigationCycle] = None
     terrain: Optional[Terrain] = None
@@ -94,28 +94,53 @@ class SimResult:
             how = "FAILED: stopped at the dead-reckoned goal, outside the tolerance of the true one"
         else:
             how = "FAILED: time limit"
-        return (f"{self.scenario.name} [{self.ti_mode}, seed {self.seed}]: {how} — "
-                f"{self.final_distance_m:.2f} m from the goal after {self.time_s:.1f} s simulated "
-                f"({self.wall_s:.1f} s wall), path {self.path_length_m:.1f} m, "
-                f"max roll {self.max_roll_deg:.1f}°, max pitch {self.max_pitch_deg:.1f}°")
+        return (
+            f"{self.scenario.name} [{self.ti_mode}, seed {self.seed}]: {how} — "
+            f"{self.final_distance_m:.2f} m from the goal after {self.time_s:.1f} s simulated "
+            f"({self.wall_s:.1f} s wall), path {self.path_length_m:.1f} m, "
+            f"max roll {self.max_roll_deg:.1f}°, max pitch {self.max_pitch_deg:.1f}°"
+        )
 
     def metrics(self) -> dict:
         """metrics.json (docs/run-format.md), plus the failure reason."""
         return {
-            "scenario": self.scenario.name, "ti_mode": self.ti_mode, "seed": self.seed,
-            "reached_goal": self.reached_goal, "collided": self.collided, "stalled": self.stalled,
-            "tipped": self.tipped, "gave_up": self.gave_up, "timed_out": self.timed_out,
-            "final_distance_m": self.final_distance_m, "time_s": self.time_s, "wall_s": self.wall_s,
-            "path_length_m": self.path_length_m, "max_roll_deg": self.max_roll_deg,
-            "max_pitch_deg": self.max_pitch_deg, "cycles": self.cycles, "event": self.event,
+            "scenario": self.scenario.name,
+            "ti_mode": self.ti_mode,
+            "seed": self.seed,
+            "reached_goal": self.reached_goal,
+            "collided": self.collided,
+            "stalled": self.stalled,
+            "tipped": self.tipped,
+            "gave_up": self.gave_up,
+            "timed_out": self.timed_out,
+            "final_distance_m": self.final_distance_m,
+            "time_s": self.time_s,
+            "wall_s": self.wall_s,
+            "path_length_m": self.path_length_m,
+            "max_roll_deg": self.max_roll_deg,
+            "max_pitch_deg": self.max_pitch_deg,
+            "cycles": self.cycles,
+            "event": self.event,
             "stopped_at_goal": self.stopped_at_goal,
         }
 
     def trajectory(self) -> np.ndarray:
         """One row per cycle: the columns of TRAJECTORY_COLUMNS (true pose, SI units)."""
-        rows = [(r.t, r.true_pose.x, r.true_pose.y, r.true_pose.z, r.true_pose.roll,
-                 r.true_pose.pitch, r.true_pose.yaw, r.v_cmd, r.omega_cmd, r.heading_cmd)
-                for r in self.records]
+        rows = [
+            (
+                r.t,
+                r.true_pose.x,
+                r.true_pose.y,
+                r.true_pose.z,
+                r.true_pose.roll,
+                r.true_pose.pitch,
+                r.true_pose.yaw,
+                r.v_cmd,
+                r.omega_cmd,
+                r.heading_cmd,
+            )
+            for r in self.records
+        ]
         return np.array(rows, dtype=float).reshape(-1, len(TRAJECTORY_COLUMNS))
 
 
@@ -125,11 +150,18 @@ def navigation_params_for(ti_mode: str, base: Optional[NavigationParams]) -> Nav
     return replace(base or NavigationParams(), ti_mode=ti_mode)
 
 
-def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional[int] = None,
-                   params: Optional[NavigationParams] = None, task: TaskParams = TaskParams(),
-                   on_cycle: Optional[Callable[[CycleRecord], None]] = None,
-                   keep_records: bool = True,
-                   on_scans: Optional[Callable[..., None]] = None, tap=None) -> SimResult:
+def run_simulation(
+    scenario: Scenario,
+    *,
+    ti_mode: str = "polar",
+    seed: Optional[int] = None,
+    params: Optional[NavigationParams] = None,
+    task: TaskParams = TaskParams(),
+    on_cycle: Optional[Callable[[CycleRecord], None]] = None,
+    keep_records: bool = True,
+    on_scans: Optional[Callable[..., None]] = None,
+    tap=None,
+) -> SimResult:
     """Run a scenario in closed loop until the goal, a failure, or the time limit.
 
     Parameters
@@ -170,8 +202,12 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     nav = Navigator(navigation_params_for(ti_mode, params), task, goal_tolerance_m=scenario.goal.tolerance)
     nav_params = nav.params
     # Only the beams the navigator uses are cast (the others read "no echo").
-    lidar = Lms200Model(terrain, params=scenario.lidar_params(), seed=np.random.default_rng(seeds[1]),
-                        cast_beams=(nav_params.scan.first_used_beam, nav_params.scan.last_used_beam))
+    lidar = Lms200Model(
+        terrain,
+        params=scenario.lidar_params(),
+        seed=np.random.default_rng(seeds[1]),
+        cast_beams=(nav_params.scan.first_used_beam, nav_params.scan.last_used_beam),
+    )
     dt = lidar.params.scan_period_s
 
     # Standstill before the task (TaskParams.gyro_calibration_s): the gyro's bias. Its
@@ -225,7 +261,8 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
             nav.add_encoders(enc.t.tolist(), inc)
         else:  # the navigator gets what was recorded
             s_t, s_r, s_f, s_v, g_t, g_w, e_t, e_lr = tap.sensors(
-                t0, step, scan, t_mid, enc.t, np.array(inc, dtype=float).reshape(-1, 2))
+                t0, step, scan, t_mid, enc.t, np.array(inc, dtype=float).reshape(-1, 2)
+            )
             nav.add_scan(s_t, s_r, s_f, s_v)
             nav.add_gyro(g_t, g_w)
             nav.add_encoders(e_t.tolist(), map(tuple, e_lr.tolist()))
@@ -248,16 +285,27 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
 
         if keep_records or on_cycle is not None:
             rec = CycleRecord(
-                t=robot.t, true_pose=robot.true_pose, estimated_pose=frame.to_world(diag.pose),
-                v_cmd=v_cmd, omega_cmd=omega_cmd,
+                t=robot.t,
+                true_pose=robot.true_pose,
+                estimated_pose=frame.to_world(diag.pose),
+                v_cmd=v_cmd,
+                omega_cmd=omega_cmd,
                 heading_cmd=wrap_2pi(command.heading_rad + origin.yaw),
                 target_direction=wrap_2pi(command.target_direction_rad + origin.yaw),
-                histogram=diag.histogram, blocked_sectors=command.blocked_sectors,
-                valleys=command.valleys, winning_valley=command.winning_valley,
-                threshold_low=command.threshold_low, threshold_high=command.threshold_high,
-                blocked=command.blocked, counts=diag.counts, timings=diag.timings,
-                clearance=diag.clearance, free_distance_m=command.free_distance_m, search=diag.search,
-                route=diag.route)
+                histogram=diag.histogram,
+                blocked_sectors=command.blocked_sectors,
+                valleys=command.valleys,
+                winning_valley=command.winning_valley,
+                threshold_low=command.threshold_low,
+                threshold_high=command.threshold_high,
+                blocked=command.blocked,
+                counts=diag.counts,
+                timings=diag.timings,
+                clearance=diag.clearance,
+                free_distance_m=command.free_distance_m,
+                search=diag.search,
+                route=diag.route,
+            )
             if keep_records:
                 records.append(rec)
             if on_cycle is not None:
@@ -279,12 +327,33 @@ def run_simulation(scenario: Scenario, *, ti_mode: str = "polar", seed: Optional
     p = robot.true_pose
     final = math.hypot(gx - p.x, gy - p.y)
     return SimResult(
-        scenario=scenario, ti_mode=ti_mode, seed=seed,
-        reached_goal=bool(reached and final <= scenario.goal.tolerance and not robot.collided
-                          and not robot.stalled and not robot.tipped),
-        collided=robot.collided, stalled=robot.stalled, tipped=robot.tipped, gave_up=gave_up,
+        scenario=scenario,
+        ti_mode=ti_mode,
+        seed=seed,
+        reached_goal=bool(
+            reached
+            and final <= scenario.goal.tolerance
+            and not robot.collided
+            and not robot.stalled
+            and not robot.tipped
+        ),
+        collided=robot.collided,
+        stalled=robot.stalled,
+        tipped=robot.tipped,
+        gave_up=gave_up,
         timed_out=not (reached or gave_up or robot.collided or robot.stalled or robot.tipped),
-        final_distance_m=final, time_s=robot.t, wall_s=time.perf_counter() - wall0,
-        path_length_m=path, max_roll_deg=math.degrees(max_roll), max_pitch_deg=math.degrees(max_pitch),
-        cycles=nav.cycles, event=robot.event, nav_yaw_offset=origin.yaw, stopped_at_goal=reached, records=records,
-        cycle=nav.cycle, terrain=terrain, frame_origin=origin)
+        final_distance_m=final,
+        time_s=robot.t,
+        wall_s=time.perf_counter() - wall0,
+        path_length_m=path,
+        max_roll_deg=math.degrees(max_roll),
+        max_pitch_deg=math.degrees(max_pitch),
+        cycles=nav.cycles,
+        event=robot.event,
+        nav_yaw_offset=origin.yaw,
+        stopped_at_goal=reached,
+        records=records,
+        cycle=nav.cycle,
+        terrain=terrain,
+        frame_origin=origin,
+    )

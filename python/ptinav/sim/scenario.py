@@ -24,7 +24,6 @@ from typing import Any, Mapping, Optional, Sequence, Tuple, Union
 from ptinav import tomlfile
 from ptinav.frames import wrap_2pi
 
-
 __all__ = [
     "Box",
     "Bumps",
@@ -83,8 +82,16 @@ class ScenarioError(ValueError):
 
 # --- value checks (each raises ScenarioError naming `key`) ----------------------------
 
-def _number(key: str, value: Any, *, lo: Optional[float] = None, lo_open: bool = False,
-            hi: Optional[float] = None, what: str = "a number") -> float:
+
+def _number(
+    key: str,
+    value: Any,
+    *,
+    lo: Optional[float] = None,
+    lo_open: bool = False,
+    hi: Optional[float] = None,
+    what: str = "a number",
+) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(key, f"must be {what}, got {value!r}")
     try:
@@ -103,7 +110,9 @@ def _number(key: str, value: Any, *, lo: Optional[float] = None, lo_open: bool =
 
 
 def _pair(key: str, value: Any, *, positive: bool = False) -> Tuple[float, float]:
-    what = ("two positive numbers" if positive else "two numbers") + f", each of magnitude at most {MAX_MAGNITUDE:g}"
+    what = (
+        "two positive numbers" if positive else "two numbers"
+    ) + f", each of magnitude at most {MAX_MAGNITUDE:g}"
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 2:
         raise ScenarioError(key, f"must be {what}")
     try:
@@ -114,7 +123,7 @@ def _pair(key: str, value: Any, *, positive: bool = False) -> Tuple[float, float
     return (a, b)
 
 
-def _integer(key: str, value: Any, *, lo: int = 0, hi: int = 2 ** 63 - 1) -> int:
+def _integer(key: str, value: Any, *, lo: int = 0, hi: int = 2**63 - 1) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
         raise ScenarioError(key, f"must be an integer in {lo} … {hi}, got {value!r}")
     return int(value)
@@ -135,6 +144,7 @@ def _set(obj: Any, name: str, value: Any) -> None:
 
 
 # --- sections ---------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class World:
@@ -167,23 +177,41 @@ class World:
         _set(self, "size", _pair("size", self.size, positive=True))
         if max(self.size) > MAX_EXTENT_M:
             raise ScenarioError("size", f"must be at most {MAX_EXTENT_M:g} m a side, got {self.size}")
-        res = _number("resolution", self.resolution, lo=MIN_RESOLUTION_M, hi=MAX_RESOLUTION_M,
-                      what=f"a raster in [{MIN_RESOLUTION_M}, {MAX_RESOLUTION_M}] m")
+        res = _number(
+            "resolution",
+            self.resolution,
+            lo=MIN_RESOLUTION_M,
+            hi=MAX_RESOLUTION_M,
+            what=f"a raster in [{MIN_RESOLUTION_M}, {MAX_RESOLUTION_M}] m",
+        )
         _set(self, "resolution", res)
         nodes = (math.floor(self.size[0] / res + 1e-9) + 1) * (math.floor(self.size[1] / res + 1e-9) + 1)
         if nodes > MAX_NODES:
-            raise ScenarioError("size", f"with resolution {res} m needs {nodes} nodes, more than "
-                                        f"{MAX_NODES}: shrink the world or coarsen the raster")
+            raise ScenarioError(
+                "size",
+                f"with resolution {res} m needs {nodes} nodes, more than "
+                f"{MAX_NODES}: shrink the world or coarsen the raster",
+            )
         if min(self.size) < 2 * res:
             raise ScenarioError("size", "must span at least two raster cells")
-        _set(self, "roughness", _number("roughness", self.roughness, lo=0.0, hi=1.0,
-                                        what="a number in [0, 1] m"))
+        _set(
+            self,
+            "roughness",
+            _number("roughness", self.roughness, lo=0.0, hi=1.0, what="a number in [0, 1] m"),
+        )
         _set(self, "reflectivity", _fraction("reflectivity", self.reflectivity))
         _set(self, "seed", _integer("seed", self.seed))
-        _set(self, "roughness_length", _number("roughness_length", self.roughness_length, lo=res,
-                                               hi=max(self.size),
-                                               what=f"a length between the resolution ({res} m) and "
-                                                    f"the world's size"))
+        _set(
+            self,
+            "roughness_length",
+            _number(
+                "roughness_length",
+                self.roughness_length,
+                lo=res,
+                hi=max(self.size),
+                what=f"a length between the resolution ({res} m) and the world's size",
+            ),
+        )
 
 
 @dataclass(frozen=True)
@@ -228,8 +256,18 @@ class Goal:
 
     def __post_init__(self) -> None:
         _set(self, "xy", _pair("xy", self.xy))
-        _set(self, "tolerance", _number("tolerance", self.tolerance, lo=0.0, lo_open=True,
-                                        hi=MAX_EXTENT_M, what=f"a number in (0, {MAX_EXTENT_M:g}] m"))
+        _set(
+            self,
+            "tolerance",
+            _number(
+                "tolerance",
+                self.tolerance,
+                lo=0.0,
+                lo_open=True,
+                hi=MAX_EXTENT_M,
+                what=f"a number in (0, {MAX_EXTENT_M:g}] m",
+            ),
+        )
 
 
 @dataclass(frozen=True)
@@ -245,8 +283,18 @@ class Limits:
     time_s: float
 
     def __post_init__(self) -> None:
-        _set(self, "time_s", _number("time", self.time_s, lo=0.0, lo_open=True, hi=MAX_TIME_S,
-                                     what=f"a number of seconds in (0, {MAX_TIME_S:g}]"))
+        _set(
+            self,
+            "time_s",
+            _number(
+                "time",
+                self.time_s,
+                lo=0.0,
+                lo_open=True,
+                hi=MAX_TIME_S,
+                what=f"a number of seconds in (0, {MAX_TIME_S:g}]",
+            ),
+        )
 
 
 class _Feature:
@@ -299,8 +347,17 @@ class Box(_Feature):
 
     def __post_init__(self) -> None:
         self._check_common()
-        _set(self, "height", _number("height", self.height, lo=-MAX_HEIGHT_M, hi=MAX_HEIGHT_M,
-                                     what=f"a height in [-{MAX_HEIGHT_M:g}, {MAX_HEIGHT_M:g}] m"))
+        _set(
+            self,
+            "height",
+            _number(
+                "height",
+                self.height,
+                lo=-MAX_HEIGHT_M,
+                hi=MAX_HEIGHT_M,
+                what=f"a height in [-{MAX_HEIGHT_M:g}, {MAX_HEIGHT_M:g}] m",
+            ),
+        )
 
 
 @dataclass(frozen=True)
@@ -328,10 +385,28 @@ class Ramp(_Feature):
 
     def __post_init__(self) -> None:
         self._check_common()
-        _set(self, "rise", _number("rise", self.rise, lo=-MAX_HEIGHT_M, hi=MAX_HEIGHT_M,
-                                   what=f"a height in [-{MAX_HEIGHT_M:g}, {MAX_HEIGHT_M:g}] m"))
-        _set(self, "base", _number("base", self.base, lo=-MAX_HEIGHT_M, hi=MAX_HEIGHT_M,
-                                   what=f"a height in [-{MAX_HEIGHT_M:g}, {MAX_HEIGHT_M:g}] m"))
+        _set(
+            self,
+            "rise",
+            _number(
+                "rise",
+                self.rise,
+                lo=-MAX_HEIGHT_M,
+                hi=MAX_HEIGHT_M,
+                what=f"a height in [-{MAX_HEIGHT_M:g}, {MAX_HEIGHT_M:g}] m",
+            ),
+        )
+        _set(
+            self,
+            "base",
+            _number(
+                "base",
+                self.base,
+                lo=-MAX_HEIGHT_M,
+                hi=MAX_HEIGHT_M,
+                what=f"a height in [-{MAX_HEIGHT_M:g}, {MAX_HEIGHT_M:g}] m",
+            ),
+        )
 
     @property
     def slope_rad(self) -> float:
@@ -370,10 +445,28 @@ class Bumps(_Feature):
 
     def __post_init__(self) -> None:
         self._check_common()
-        _set(self, "amplitude", _number("amplitude", self.amplitude, lo=0.0, hi=MAX_HEIGHT_M,
-                                        what=f"a number in [0, {MAX_HEIGHT_M:g}] m"))
-        _set(self, "wavelength", _number("wavelength", self.wavelength, lo=0.01, hi=MAX_EXTENT_M,
-                                         what=f"a number in [0.01, {MAX_EXTENT_M:g}] m"))
+        _set(
+            self,
+            "amplitude",
+            _number(
+                "amplitude",
+                self.amplitude,
+                lo=0.0,
+                hi=MAX_HEIGHT_M,
+                what=f"a number in [0, {MAX_HEIGHT_M:g}] m",
+            ),
+        )
+        _set(
+            self,
+            "wavelength",
+            _number(
+                "wavelength",
+                self.wavelength,
+                lo=0.01,
+                hi=MAX_EXTENT_M,
+                what=f"a number in [0.01, {MAX_EXTENT_M:g}] m",
+            ),
+        )
         if self.seed is not None:
             _set(self, "seed", _integer("seed", self.seed))
 
@@ -426,8 +519,7 @@ class Scenario:
         sx, sy = self.world.size
         for key, xy in (("start.xy", self.start.xy), ("goal.xy", self.goal.xy)):
             if not (0.0 <= xy[0] <= sx and 0.0 <= xy[1] <= sy):
-                raise ScenarioError(key, f"({xy[0]}, {xy[1]}) lies outside the world "
-                                         f"[0, {sx}] × [0, {sy}]")
+                raise ScenarioError(key, f"({xy[0]}, {xy[1]}) lies outside the world [0, {sx}] × [0, {sy}]")
         _set(self, "lidar", _checked_overrides("lidar", self.lidar))
         _set(self, "robot", _checked_overrides("robot", self.robot))
 
@@ -451,9 +543,14 @@ class Scenario:
         if self.description:
             d["description"] = self.description
         w = self.world
-        d["world"] = {"size": list(w.size), "resolution": w.resolution, "roughness": w.roughness,
-                      "reflectivity": w.reflectivity, "seed": w.seed,
-                      "roughness_length": w.roughness_length}
+        d["world"] = {
+            "size": list(w.size),
+            "resolution": w.resolution,
+            "roughness": w.roughness,
+            "reflectivity": w.reflectivity,
+            "seed": w.seed,
+            "roughness_length": w.roughness_length,
+        }
         d["start"] = {"xy": list(self.start.xy), "yaw": self.start.yaw_deg}
         d["goal"] = {"xy": list(self.goal.xy), "tolerance": self.goal.tolerance}
         d["limits"] = {"time": self.limits.time_s}
@@ -553,9 +650,14 @@ _TABLE_KEYS = {
 }
 _FEATURE_KEYS = {
     "box": ({"center", "size", "height"}, {"kind", "center", "size", "height", "yaw", "op", "reflectivity"}),
-    "ramp": ({"center", "size", "rise"}, {"kind", "center", "size", "rise", "base", "yaw", "op", "reflectivity"}),
-    "bumps": ({"center", "size", "amplitude", "wavelength"},
-              {"kind", "center", "size", "amplitude", "wavelength", "yaw", "op", "reflectivity", "seed"}),
+    "ramp": (
+        {"center", "size", "rise"},
+        {"kind", "center", "size", "rise", "base", "yaw", "op", "reflectivity"},
+    ),
+    "bumps": (
+        {"center", "size", "amplitude", "wavelength"},
+        {"kind", "center", "size", "amplitude", "wavelength", "yaw", "op", "reflectivity", "seed"},
+    ),
 }
 
 
@@ -633,9 +735,17 @@ def scenario_from_dict(data: Mapping[str, Any], default_name: str = "scenario") 
             fd["yaw_deg"] = fd.pop("yaw")
         features.append(_build(prefix, _FEATURE_KINDS[kind], fd))
 
-    return Scenario(name=name, description=description, world=world, start=start, goal=goal,
-                    limits=limits, features=tuple(features), lidar=data.get("lidar", {}),
-                    robot=data.get("robot", {}))
+    return Scenario(
+        name=name,
+        description=description,
+        world=world,
+        start=start,
+        goal=goal,
+        limits=limits,
+        features=tuple(features),
+        lidar=data.get("lidar", {}),
+        robot=data.get("robot", {}),
+    )
 
 
 def _scenario_dir():
@@ -663,8 +773,12 @@ def load_scenario(name_or_path: Union[str, os.PathLike]) -> Scenario:
         If there is no such scenario, the file is not TOML, or the scenario is invalid.
     """
     text_name = os.fspath(name_or_path)
-    is_path = (isinstance(name_or_path, os.PathLike) or text_name.endswith(".toml")
-               or os.sep in text_name or (os.altsep is not None and os.altsep in text_name))
+    is_path = (
+        isinstance(name_or_path, os.PathLike)
+        or text_name.endswith(".toml")
+        or os.sep in text_name
+        or (os.altsep is not None and os.altsep in text_name)
+    )
     if is_path:
         path = Path(text_name)
         if not path.is_file():
@@ -677,8 +791,9 @@ def load_scenario(name_or_path: Union[str, os.PathLike]) -> Scenario:
     else:
         res = _scenario_dir() / f"{text_name}.toml"
         if not res.is_file():
-            raise ScenarioError("", f"unknown scenario {text_name!r}; bundled: "
-                                    f"{', '.join(bundled_scenarios())}")
+            raise ScenarioError(
+                "", f"unknown scenario {text_name!r}; bundled: {', '.join(bundled_scenarios())}"
+            )
         text = res.read_text(encoding="utf-8")
         stem, source = text_name, f"{text_name}.toml"
     try:

@@ -85,14 +85,15 @@ def rasterize(scenario: Scenario) -> Tuple[np.ndarray, np.ndarray]:
         if c0 > c1 or r0 > r1:
             continue
         # the cells in the feature's own axes (u along its length)
-        u, v = xy_in_frame(*np.meshgrid(np.arange(c0, c1 + 1) * res, np.arange(r0, r1 + 1) * res),
-                           cx, cy, f.yaw_rad)
+        u, v = xy_in_frame(
+            *np.meshgrid(np.arange(c0, c1 + 1) * res, np.arange(r0, r1 + 1) * res), cx, cy, f.yaw_rad
+        )
         inside = (np.abs(u) <= 0.5 * length + eps) & (np.abs(v) <= 0.5 * width + eps)
         if not inside.any():
             continue
         seed = f.seed if isinstance(f, Bumps) and f.seed is not None else [w.seed, index + 1]
         fh = _feature_height(f, u, v, np.random.default_rng(seed))
-        old = heights[r0:r1 + 1, c0:c1 + 1]
+        old = heights[r0 : r1 + 1, c0 : c1 + 1]
         if f.op == "max":
             surface = inside & (fh >= old)
             new = np.where(inside, np.maximum(old, fh), old)
@@ -102,17 +103,19 @@ def rasterize(scenario: Scenario) -> Tuple[np.ndarray, np.ndarray]:
         else:  # "add"
             surface = inside
             new = np.where(inside, old + fh, old)
-        heights[r0:r1 + 1, c0:c1 + 1] = new
+        heights[r0 : r1 + 1, c0 : c1 + 1] = new
         if f.reflectivity is not None:
-            material[r0:r1 + 1, c0:c1 + 1][surface] = f.reflectivity
+            material[r0 : r1 + 1, c0 : c1 + 1][surface] = f.reflectivity
     if w.roughness > 0.0:
-        heights += _ground_noise(rows, cols, res, w.roughness, w.roughness_length,
-                                 np.random.default_rng([w.seed, 0]))
+        heights += _ground_noise(
+            rows, cols, res, w.roughness, w.roughness_length, np.random.default_rng([w.seed, 0])
+        )
     return heights, material
 
 
-def _ground_noise(rows: int, cols: int, res: float, std: float, length: float,
-                  rng: np.random.Generator) -> np.ndarray:
+def _ground_noise(
+    rows: int, cols: int, res: float, std: float, length: float, rng: np.random.Generator
+) -> np.ndarray:
     """White noise on a grid of spacing ``length``, bilinearly interpolated onto the
     raster and scaled to standard deviation ``std``."""
     ncx = int(math.ceil((cols - 1) * res / length)) + 2
@@ -164,8 +167,7 @@ class Terrain:
         h.setflags(write=False)
         m.setflags(write=False)
         self._h, self._m, self._res = h, m, res
-        self._native = _core._HeightField(h.astype(np.float32), m.astype(np.float32), res,
-                                          _SKIP_BLOCK_CELLS)
+        self._native = _core._HeightField(h.astype(np.float32), m.astype(np.float32), res, _SKIP_BLOCK_CELLS)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> "Terrain":
@@ -174,13 +176,19 @@ class Terrain:
         return cls(h, m, scenario.world.resolution)
 
     @classmethod
-    def flat(cls, size: Tuple[float, float], resolution_m: float = 0.02, height_m: float = 0.0,
-             reflectivity: float = 0.5) -> "Terrain":
+    def flat(
+        cls,
+        size: Tuple[float, float],
+        resolution_m: float = 0.02,
+        height_m: float = 0.0,
+        reflectivity: float = 0.5,
+    ) -> "Terrain":
         """A flat world of extent ``size`` [m] at ``height_m``."""
         cols = int(math.floor(size[0] / resolution_m + 1e-9)) + 1
         rows = int(math.floor(size[1] / resolution_m + 1e-9)) + 1
-        return cls(np.full((rows, cols), float(height_m)), np.full((rows, cols), float(reflectivity)),
-                   resolution_m)
+        return cls(
+            np.full((rows, cols), float(height_m)), np.full((rows, cols), float(reflectivity)), resolution_m
+        )
 
     # -- properties ---------------------------------------------------------------------
     @property
@@ -244,9 +252,14 @@ class Terrain:
 
 # --- random urban terrain ---------------------------------------------------------------
 
-def generate_urban_scenario(seed: int, size: Tuple[float, float] = (24.0, 16.0),
-                            resolution: float = 0.02, roughness: float = 0.003,
-                            n_boxes: Optional[int] = None) -> Scenario:
+
+def generate_urban_scenario(
+    seed: int,
+    size: Tuple[float, float] = (24.0, 16.0),
+    resolution: float = 0.02,
+    roughness: float = 0.003,
+    n_boxes: Optional[int] = None,
+) -> Scenario:
     """A random urban scenario: street, sidewalks with curbs, curb ramps, boxes, bumps.
 
     Layout: the street (z = 0) fills the world; a sidewalk 2.5–4 m wide runs along the top
@@ -279,8 +292,7 @@ def generate_urban_scenario(seed: int, size: Tuple[float, float] = (24.0, 16.0),
     w_top = rng.uniform(2.5, 4.0)
     h_top = round(rng.uniform(0.08, 0.20), 3)
     curb_y = sy - w_top
-    features.append(Box(center=(sx / 2, sy - w_top / 2), size=(sx, w_top), height=h_top,
-                        reflectivity=0.6))
+    features.append(Box(center=(sx / 2, sy - w_top / 2), size=(sx, w_top), height=h_top, reflectivity=0.6))
     n_ramps = int(rng.integers(1, 3))
     ramp_xs = np.sort(rng.uniform(3.0, sx - 3.0, size=n_ramps))
     if n_ramps == 2 and ramp_xs[1] - ramp_xs[0] < 4.0:
@@ -288,8 +300,15 @@ def generate_urban_scenario(seed: int, size: Tuple[float, float] = (24.0, 16.0),
     for x in ramp_xs:
         length = h_top * rng.uniform(10.0, 14.0)
         width = rng.uniform(1.2, 2.0)
-        features.append(Ramp(center=(float(x), curb_y - length / 2), size=(length, width), rise=h_top,
-                             yaw_deg=90.0, reflectivity=0.55))
+        features.append(
+            Ramp(
+                center=(float(x), curb_y - length / 2),
+                size=(length, width),
+                rise=h_top,
+                yaw_deg=90.0,
+                reflectivity=0.55,
+            )
+        )
         keepout.append((x - width / 2 - 0.8, x + width / 2 + 0.8, curb_y - length - 2.0, sy))
     keepout.append((0.0, sx, curb_y - 0.6, sy))  # along the curb
 
@@ -299,13 +318,21 @@ def generate_urban_scenario(seed: int, size: Tuple[float, float] = (24.0, 16.0),
         w_left = rng.uniform(2.5, 4.0)
         h_left = round(rng.uniform(0.08, 0.20), 3)
         x_left = w_left
-        features.append(Box(center=(w_left / 2, curb_y / 2), size=(w_left, curb_y), height=h_left,
-                            reflectivity=0.6))
+        features.append(
+            Box(center=(w_left / 2, curb_y / 2), size=(w_left, curb_y), height=h_left, reflectivity=0.6)
+        )
         y = rng.uniform(2.0, curb_y - 2.0)
         length = h_left * rng.uniform(10.0, 14.0)
         width = rng.uniform(1.2, 2.0)
-        features.append(Ramp(center=(w_left + length / 2, float(y)), size=(length, width), rise=h_left,
-                             yaw_deg=180.0, reflectivity=0.55))
+        features.append(
+            Ramp(
+                center=(w_left + length / 2, float(y)),
+                size=(length, width),
+                rise=h_left,
+                yaw_deg=180.0,
+                reflectivity=0.55,
+            )
+        )
         keepout.append((w_left, w_left + length + 2.0, y - width / 2 - 0.8, y + width / 2 + 0.8))
         keepout.append((0.0, w_left + 0.6, 0.0, sy))
 
@@ -323,9 +350,15 @@ def generate_urban_scenario(seed: int, size: Tuple[float, float] = (24.0, 16.0),
         bw, bh = rng.uniform(2.0, 5.0), rng.uniform(2.0, 4.0)
         bx = rng.uniform(x_left + bw / 2, sx - bw / 2)
         by = rng.uniform(bh / 2, max(bh / 2, curb_y - 0.6 - bh / 2))
-        features.append(Bumps(center=(float(bx), float(by)), size=(float(bw), float(bh)),
-                              amplitude=float(rng.uniform(0.01, 0.03)),
-                              wavelength=float(rng.uniform(0.5, 1.2)), yaw_deg=float(rng.uniform(0, 180))))
+        features.append(
+            Bumps(
+                center=(float(bx), float(by)),
+                size=(float(bw), float(bh)),
+                amplitude=float(rng.uniform(0.01, 0.03)),
+                wavelength=float(rng.uniform(0.5, 1.2)),
+                yaw_deg=float(rng.uniform(0, 180)),
+            )
+        )
 
     # Cardboard boxes on the street.
     wanted = int(rng.integers(3, 9)) if n_boxes is None else int(n_boxes)
@@ -339,20 +372,29 @@ def generate_urban_scenario(seed: int, size: Tuple[float, float] = (24.0, 16.0),
         r = 0.5 * math.hypot(a, b)
         if not clear(x, y, r):
             continue
-        features.append(Box(center=(float(x), float(y)), size=(float(a), float(b)),
-                            height=float(rng.uniform(0.25, 0.5)), yaw_deg=float(rng.uniform(0, 180)),
-                            reflectivity=float(rng.uniform(0.3, 0.7))))
+        features.append(
+            Box(
+                center=(float(x), float(y)),
+                size=(float(a), float(b)),
+                height=float(rng.uniform(0.25, 0.5)),
+                yaw_deg=float(rng.uniform(0, 180)),
+                reflectivity=float(rng.uniform(0.3, 0.7)),
+            )
+        )
         keepout.append((x - r, x + r, y - r, y + r))
         placed += 1
 
     detour = abs(goal[0] - start[0]) + (goal[1] - start[1]) + sx / 2
     return Scenario(
         name=f"urban-{seed}",
-        description=(f"random urban terrain (seed {seed}): sidewalk curbs {h_top:.2f} m"
-                     + (", a second sidewalk on the left" if x_left > 0 else "")
-                     + f", {len(ramp_xs)} curb ramp(s) to the goal's sidewalk, {placed} boxes"),
-        world=World(size=(sx, sy), resolution=resolution, roughness=roughness, reflectivity=0.5,
-                    seed=int(seed)),
+        description=(
+            f"random urban terrain (seed {seed}): sidewalk curbs {h_top:.2f} m"
+            + (", a second sidewalk on the left" if x_left > 0 else "")
+            + f", {len(ramp_xs)} curb ramp(s) to the goal's sidewalk, {placed} boxes"
+        ),
+        world=World(
+            size=(sx, sy), resolution=resolution, roughness=roughness, reflectivity=0.5, seed=int(seed)
+        ),
         start=Start(xy=start, yaw_deg=round(yaw, 3)),
         goal=Goal(xy=goal, tolerance=0.3),
         limits=Limits(time_s=round(60.0 + 3.0 * detour / 0.3, 1)),

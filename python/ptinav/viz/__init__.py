@@ -60,25 +60,32 @@ def require(module: str, purpose: str, debian_packages: tuple = ()):
     except (ImportError, OSError) as exc:
         library = missing_shared_library(exc)
         if library is not None:
-            fix = (f"install the system libraries it needs with: apt install "
-                   f"{' '.join(debian_packages)}" if debian_packages
-                   else f"install the Debian package that provides {library}")
+            fix = (
+                f"install the system libraries it needs with: apt install {' '.join(debian_packages)}"
+                if debian_packages
+                else f"install the Debian package that provides {library}"
+            )
             raise MissingSystemLibrary(
                 f"{purpose}: the Python package '{top}' is installed but cannot load the system "
-                f"library {library}; {fix}") from None
+                f"library {library}; {fix}"
+            ) from None
         if isinstance(exc, OSError):
-            raise MissingExtra(f"{purpose}: importing the Python package '{top}' failed "
-                               f"({type(exc).__name__}: {exc})") from None
-        raise MissingExtra(f"{purpose} needs the Python package '{top}' "
-                           f"({type(exc).__name__}: {exc}); install it with: {EXTRA_INSTALL}") from None
+            raise MissingExtra(
+                f"{purpose}: importing the Python package '{top}' failed ({type(exc).__name__}: {exc})"
+            ) from None
+        raise MissingExtra(
+            f"{purpose} needs the Python package '{top}' "
+            f"({type(exc).__name__}: {exc}); install it with: {EXTRA_INSTALL}"
+        ) from None
 
 
 from ptinav.viz.points import ScanPointRecorder, ScanPoints, register_cycle_points  # noqa: E402
 from ptinav.viz.rundata import RunData, load_run, save_view_data  # noqa: E402
 
 
-def write_run_figures(result, out_dir, animation: bool = True, cloud: bool = True,
-                      log: Optional[Callable[[str], None]] = None) -> list:
+def write_run_figures(
+    result, out_dir, animation: bool = True, cloud: bool = True, log: Optional[Callable[[str], None]] = None
+) -> list:
     """Draw the figures of a simulated run into ``out_dir`` (docs/visualisation.md).
 
     Writes ``terrain.png``, ``maps.png``, ``histogram_avoidance.png`` and
@@ -121,13 +128,25 @@ def write_run_figures(result, out_dir, animation: bool = True, cloud: bool = Tru
                 written.append(png)
             except MissingExtra as exc:
                 say(f"cloud.png skipped: {exc}")
-            except (ValueError, RuntimeError) as exc:   # nothing to draw, or no rendering context
+            except (ValueError, RuntimeError) as exc:  # nothing to draw, or no rendering context
                 say(f"cloud.png skipped: {exc}")
         else:
             say("cloud.png skipped: no points.npz in the run directory")
     return written
 
 
-__all__ = ["EXTRA_INSTALL", "OPEN3D_DEBIAN_PACKAGES", "MissingExtra", "MissingSystemLibrary",
-           "missing_shared_library", "require", "RunData", "load_run", "save_view_data",
-           "ScanPointRecorder", "ScanPoints", "register_cycle_points", "write_run_figures"]
+__all__ = [
+    "EXTRA_INSTALL",
+    "OPEN3D_DEBIAN_PACKAGES",
+    "MissingExtra",
+    "MissingSystemLibrary",
+    "missing_shared_library",
+    "require",
+    "RunData",
+    "load_run",
+    "save_view_data",
+    "ScanPointRecorder",
+    "ScanPoints",
+    "register_cycle_points",
+    "write_run_figures",
+]

@@ -44,8 +44,14 @@ def frame_indices(n_cycles: int, max_frames: int = MAX_FRAMES) -> np.ndarray:
     return np.unique(np.round(np.linspace(0, n_cycles - 1, max_frames)).astype(int))
 
 
-def write_animation(result, out: Path, log: Callable[[str], None] = print,
-                    max_frames: int = MAX_FRAMES, fps: int = FPS, dpi: int = 72) -> list:
+def write_animation(
+    result,
+    out: Path,
+    log: Callable[[str], None] = print,
+    max_frames: int = MAX_FRAMES,
+    fps: int = FPS,
+    dpi: int = 72,
+) -> list:
     """Write ``animation.gif`` (and ``animation.mp4`` with ffmpeg); returns the paths."""
     recs = result.records
     if not recs:
@@ -59,8 +65,9 @@ def write_animation(result, out: Path, log: Callable[[str], None] = print,
     xi = 360.0 / n
     left = (np.arange(n) * xi + yaw0) % 360.0
 
-    fig, (ax_map, ax_h) = plt.subplots(1, 2, figsize=(11.0, 4.6), dpi=dpi,
-                                       gridspec_kw={"width_ratios": [1.15, 1.0]})
+    fig, (ax_map, ax_h) = plt.subplots(
+        1, 2, figsize=(11.0, 4.6), dpi=dpi, gridspec_kw={"width_ratios": [1.15, 1.0]}
+    )
     # Quantised heights, no hill shading: the ground noise would bloat every GIF frame.
     shaded_terrain(ax_map, _quantised(terrain), shade=False)
     mark_start_goal(ax_map, result.scenario)
@@ -140,21 +147,41 @@ def write_animation(result, out: Path, log: Callable[[str], None] = print,
     images = [Image.fromarray(a) for a in frames]
     palette = images[-1].quantize(colors=64, method=Image.Quantize.MEDIANCUT)
     images = [im.quantize(palette=palette, dither=Image.Dither.NONE) for im in images]
-    images[0].save(gif, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0,
-                   optimize=False)
+    images[0].save(
+        gif, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0, optimize=False
+    )
     written.append(gif)
     ffmpeg = shutil.which("ffmpeg")
     if ffmpeg:
         mp4 = out / "animation.mp4"
         hgt, wid = frames[0].shape[0] // 2 * 2, frames[0].shape[1] // 2 * 2  # yuv420p: even sizes
-        cmd = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
-               "-s", f"{wid}x{hgt}", "-r", str(fps), "-i", "-", "-pix_fmt", "yuv420p", str(mp4)]
+        cmd = [
+            ffmpeg,
+            "-y",
+            "-loglevel",
+            "error",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            f"{wid}x{hgt}",
+            "-r",
+            str(fps),
+            "-i",
+            "-",
+            "-pix_fmt",
+            "yuv420p",
+            str(mp4),
+        ]
         data = b"".join(np.ascontiguousarray(a[:hgt, :wid]).tobytes() for a in frames)
         done = subprocess.run(cmd, input=data, capture_output=True)
         if done.returncode == 0:
             written.append(mp4)
         else:
-            log(f"animation.mp4 skipped: ffmpeg failed ({done.stderr.decode(errors='replace').strip()[:120]})")
+            log(
+                f"animation.mp4 skipped: ffmpeg failed ({done.stderr.decode(errors='replace').strip()[:120]})"
+            )
     else:
         log("animation.mp4 skipped: ffmpeg is not installed (animation.gif written)")
     return written

@@ -185,8 +185,15 @@ def _quiet_stderr() -> Iterator[list]:
             captured.append(tmp.read().decode(errors="replace"))
 
 
-def render_png(run: RunData, path, color: str = "elevation", layer: str = "points",
-               width: int = 1280, height: int = 800, point_size: float = 2.0) -> Path:
+def render_png(
+    run: RunData,
+    path,
+    color: str = "elevation",
+    layer: str = "points",
+    width: int = 1280,
+    height: int = 800,
+    point_size: float = 2.0,
+) -> Path:
     """Render the run's cloud into a PNG with Open3D (offscreen EGL without a display).
 
     Raises
@@ -206,8 +213,10 @@ def render_png(run: RunData, path, color: str = "elevation", layer: str = "point
     with _quiet_stderr() as notes:
         ok = vis.create_window(window_name="ptinav", width=int(width), height=int(height), visible=False)
     if not ok:
-        raise RuntimeError("Open3D could not create an offscreen window (on Debian: apt install "
-                           f"{' '.join(OPEN3D_DEBIAN_PACKAGES)}): {' '.join(notes).strip()[:200]}")
+        raise RuntimeError(
+            "Open3D could not create an offscreen window (on Debian: apt install "
+            f"{' '.join(OPEN3D_DEBIAN_PACKAGES)}): {' '.join(notes).strip()[:200]}"
+        )
     try:
         for g in geoms:
             vis.add_geometry(g)
@@ -241,8 +250,9 @@ def show(run: RunData, color: str = "elevation", layer: str = "points") -> None:
     resets the view; the mouse turns, pans and zooms."""
     o3d = _o3d()
     if not has_display():
-        raise RuntimeError("no display for an interactive window (DISPLAY is not set); "
-                           "render a PNG instead with --png FILE")
+        raise RuntimeError(
+            "no display for an interactive window (DISPLAY is not set); render a PNG instead with --png FILE"
+        )
     state = {"color": color, "layer": layer}
     layers = [x for x in LAYERS if x != "points" or (run.points is not None and len(run.points))]
     if run.map is None:

@@ -84,7 +84,7 @@ def parse_address(text: Optional[str], default_port: int = DEFAULT_PORT) -> Tupl
     if text is None or text.strip() == "":
         return DEFAULT_HOST, default_port
     s = text.strip()
-    if s.startswith("["):                      # [::1]:8765
+    if s.startswith("["):  # [::1]:8765
         host, _, rest = s[1:].partition("]")
         port_s = rest[1:] if rest.startswith(":") else ""
     elif s.count(":") == 1:
@@ -151,9 +151,17 @@ class LiveView:
         live.close()                                # drains, then reports live.dropped
     """
 
-    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, record=None, serve: bool = True,
-                 fixed_frame: str = "world", queue_size: int = 256, backlog: int = 64,
-                 name: str = "ptinav") -> None:
+    def __init__(
+        self,
+        host: str = DEFAULT_HOST,
+        port: int = DEFAULT_PORT,
+        record=None,
+        serve: bool = True,
+        fixed_frame: str = "world",
+        queue_size: int = 256,
+        backlog: int = 64,
+        name: str = "ptinav",
+    ) -> None:
         fg = require("foxglove", "the live view (Foxglove)")
         if int(queue_size) != queue_size or queue_size < 1:
             raise ValueError("queue_size: must be an integer >= 1")
@@ -189,8 +197,14 @@ class LiveView:
                 # Read-only: no capability lets a client publish, set parameters or call
                 # services, and no service or listener is registered. On loopback, behind
                 # the relay, which reads each of its connections as soon as the SDK sends.
-                self._server = fg.start_server(name=name, host="127.0.0.1", port=0, capabilities=[],
-                                               context=self._ctx, message_backlog_size=UPSTREAM_BACKLOG)
+                self._server = fg.start_server(
+                    name=name,
+                    host="127.0.0.1",
+                    port=0,
+                    capabilities=[],
+                    context=self._ctx,
+                    message_backlog_size=UPSTREAM_BACKLOG,
+                )
                 self._relay = RelayProcess(host, int(port), self._server.port, int(backlog))
         except Exception:
             self._close_sinks()
@@ -201,9 +215,9 @@ class LiveView:
         self.record_path = Path(record) if record is not None else None
         self._queue: "queue.Queue" = queue.Queue(maxsize=int(queue_size))
         self._lock = threading.Lock()
-        self.dropped = 0          # items dropped because the queue was full
-        self.published = 0        # items handed to the SDK
-        self.accepted = 0         # items queued
+        self.dropped = 0  # items dropped because the queue was full
+        self.published = 0  # items handed to the SDK
+        self.accepted = 0  # items queued
         self.last_error: Optional[str] = None
         self._t0: Optional[float] = None
         self._epoch_ns = time.time_ns()
@@ -215,15 +229,30 @@ class LiveView:
     def publish_pose(self, t: float, pose) -> bool:
         """Robot pose (``ptinav.core.Pose`` or any object with x, y, z, roll, pitch, yaw) in
         ``fixed_frame`` at time ``t`` [s]. Returns False if the item was dropped."""
-        return self._put(("pose", float(t), (float(pose.x), float(pose.y), float(pose.z),
-                                             float(pose.roll), float(pose.pitch), float(pose.yaw))))
+        return self._put(
+            (
+                "pose",
+                float(t),
+                (
+                    float(pose.x),
+                    float(pose.y),
+                    float(pose.z),
+                    float(pose.roll),
+                    float(pose.pitch),
+                    float(pose.yaw),
+                ),
+            )
+        )
 
     def publish_scan_points(self, t: float, xyz, reflectivity=None) -> bool:
         """Registered points (n, 3) [m] in ``fixed_frame`` with their reflectivity (n,)
         [device units]."""
         p = np.asarray(xyz, dtype=np.float32).reshape(-1, 3)
-        r = (np.zeros(p.shape[0], np.float32) if reflectivity is None
-             else np.asarray(reflectivity, dtype=np.float32).reshape(-1))
+        r = (
+            np.zeros(p.shape[0], np.float32)
+            if reflectivity is None
+            else np.asarray(reflectivity, dtype=np.float32).reshape(-1)
+        )
         if r.shape[0] != p.shape[0]:
             raise ValueError(f"reflectivity: expected {p.shape[0]} values, got {r.shape[0]}")
         return self._put(("scan", float(t), np.column_stack([p, r]).astype(np.float32)))
@@ -234,26 +263,46 @@ class LiveView:
         removal, Eq. 11; :func:`ptinav.viz.points.register_scans`) and publishes the
         points, so the control loop only copies the arrays. ``params`` is the cycle's
         ``NavigationParams``."""
-        item = (np.array(ranges, dtype=np.float64), np.array(reflectivity, dtype=np.float64),
-                np.array(valid, dtype=bool), tuple(poses), params)
+        item = (
+            np.array(ranges, dtype=np.float64),
+            np.array(reflectivity, dtype=np.float64),
+            np.array(valid, dtype=bool),
+            tuple(poses),
+            params,
+        )
         return self._put(("rawscan", float(t), item))
 
-    def publish_histogram(self, t: float, histogram, heading: float, valleys: Sequence = (),
-                          thresholds: Tuple[float, float] = (math.nan, math.nan), *,
-                          target_direction: float = math.nan, yaw: float = math.nan,
-                          blocked=None, winning_valley: int = -1, frame_yaw: float = 0.0) -> bool:
+    def publish_histogram(
+        self,
+        t: float,
+        histogram,
+        heading: float,
+        valleys: Sequence = (),
+        thresholds: Tuple[float, float] = (math.nan, math.nan),
+        *,
+        target_direction: float = math.nan,
+        yaw: float = math.nan,
+        blocked=None,
+        winning_valley: int = -1,
+        frame_yaw: float = 0.0,
+    ) -> bool:
         """The PTI histogram (Eq. 20) with what the steering made of it: the chosen
         ``heading``, candidate ``valleys`` as (start, end) sectors, ``thresholds`` (τ_low,
         τ_high), the target direction Kt and the robot yaw Kh; angles [rad] in
         ``fixed_frame``; ``frame_yaw`` is the direction of sector 0 there."""
         h = np.asarray(histogram, dtype=float).reshape(-1)
         msg = {
-            "histogram": [float(v) for v in h], "sector_deg": 360.0 / max(h.size, 1),
+            "histogram": [float(v) for v in h],
+            "sector_deg": 360.0 / max(h.size, 1),
             "frame_yaw_deg": math.degrees(frame_yaw),
             "blocked": [bool(b) for b in (blocked if blocked is not None else np.zeros(h.size, bool))],
-            "valleys": [[int(a), int(b)] for a, b in valleys], "winning_valley": int(winning_valley),
-            "threshold_low": float(thresholds[0]), "threshold_high": float(thresholds[1]),
-            "target_direction": float(target_direction), "heading": float(heading), "yaw": float(yaw),
+            "valleys": [[int(a), int(b)] for a, b in valleys],
+            "winning_valley": int(winning_valley),
+            "threshold_low": float(thresholds[0]),
+            "threshold_high": float(thresholds[1]),
+            "target_direction": float(target_direction),
+            "heading": float(heading),
+            "yaw": float(yaw),
         }
         return self._put(("pti", float(t), msg))
 
@@ -261,8 +310,9 @@ class LiveView:
         """The motion command: v [m/s], ω [rad/s], and the chosen heading [rad]."""
         return self._put(("cmd", float(t), {"v": float(v), "omega": float(omega), "heading": float(heading)}))
 
-    def publish_map_update(self, t: float, origin_xy, cell_size: float, elevation,
-                           traversability=None, yaw: float = 0.0) -> bool:
+    def publish_map_update(
+        self, t: float, origin_xy, cell_size: float, elevation, traversability=None, yaw: float = 0.0
+    ) -> bool:
         """A square of the terrain map: ``elevation[r, c]`` [m] (NaN unseen) is the cell
         whose corner is at ``origin_xy`` + (c, r)·cell_size along axes turned by ``yaw``
         [rad] in ``fixed_frame`` (docs/conventions.md); ``traversability`` (same shape, NaN
@@ -270,12 +320,26 @@ class LiveView:
         e = np.asarray(elevation, dtype=np.float32)
         if e.ndim != 2:
             raise ValueError(f"elevation: expected a 2-D grid, got shape {e.shape}")
-        ti = (np.full(e.shape, np.nan, np.float32) if traversability is None
-              else np.asarray(traversability, dtype=np.float32))
+        ti = (
+            np.full(e.shape, np.nan, np.float32)
+            if traversability is None
+            else np.asarray(traversability, dtype=np.float32)
+        )
         if ti.shape != e.shape:
             raise ValueError(f"traversability: expected shape {e.shape}, got {ti.shape}")
-        return self._put(("map", float(t), (float(origin_xy[0]), float(origin_xy[1]), float(cell_size),
-                                            float(yaw), np.stack([e, ti], axis=-1))))
+        return self._put(
+            (
+                "map",
+                float(t),
+                (
+                    float(origin_xy[0]),
+                    float(origin_xy[1]),
+                    float(cell_size),
+                    float(yaw),
+                    np.stack([e, ti], axis=-1),
+                ),
+            )
+        )
 
     def publish_cycle(self, rec, points=None, window=None, frame_yaw: float = 0.0) -> None:
         """Everything of one simulator cycle (``ptinav.sim.run.CycleRecord``): pose,
@@ -285,15 +349,28 @@ class LiveView:
         self.publish_pose(rec.t, rec.true_pose)
         if points is not None and len(points):
             self.publish_scan_points(rec.t, points.xyz, points.reflectivity)
-        self.publish_histogram(rec.t, rec.histogram, rec.heading_cmd, rec.valleys,
-                               (rec.threshold_low, rec.threshold_high),
-                               target_direction=rec.target_direction, yaw=rec.true_pose.yaw,
-                               blocked=rec.blocked_sectors, winning_valley=rec.winning_valley,
-                               frame_yaw=frame_yaw)
+        self.publish_histogram(
+            rec.t,
+            rec.histogram,
+            rec.heading_cmd,
+            rec.valleys,
+            (rec.threshold_low, rec.threshold_high),
+            target_direction=rec.target_direction,
+            yaw=rec.true_pose.yaw,
+            blocked=rec.blocked_sectors,
+            winning_valley=rec.winning_valley,
+            frame_yaw=frame_yaw,
+        )
         self.publish_command(rec.t, rec.v_cmd, rec.omega_cmd, rec.heading_cmd)
         if window is not None:
-            self.publish_map_update(rec.t, window["origin_xy"], window["cell_size"], window["elevation"],
-                                    window.get("ti"), window.get("yaw", 0.0))
+            self.publish_map_update(
+                rec.t,
+                window["origin_xy"],
+                window["cell_size"],
+                window["elevation"],
+                window.get("ti"),
+                window.get("yaw", 0.0),
+            )
 
     # -- life cycle -----------------------------------------------------------------------
     def stats(self) -> dict:
@@ -317,8 +394,10 @@ class LiveView:
             where.append(f"ws://{self.host}:{self.port}")
         if self.record_path is not None:
             where.append(str(self.record_path))
-        line = (f"live view ({', '.join(where)}): {s['published']} items published, "
-                f"{s['dropped']} dropped before the server (queue full or unpublishable)")
+        line = (
+            f"live view ({', '.join(where)}): {s['published']} items published, "
+            f"{s['dropped']} dropped before the server (queue full or unpublishable)"
+        )
         if "clients" in s:
             line += "; " + describe_viewers(s["clients"])
         return line
@@ -401,11 +480,22 @@ class LiveView:
             x, y, z, roll, pitch, yaw = data
             qx, qy, qz, qw = quaternion_from_euler(roll, pitch, yaw)
             pos, rot = m.Vector3(x=x, y=y, z=z), m.Quaternion(x=qx, y=qy, z=qz, w=qw)
-            self._ch["tf"].log(m.FrameTransform(timestamp=stamp, parent_frame_id=self.fixed_frame,
-                                                child_frame_id="base_link", translation=pos, rotation=rot),
-                               log_time=ns)
-            self._ch["pose"].log(m.PoseInFrame(timestamp=stamp, frame_id=self.fixed_frame,
-                                               pose=m.Pose(position=pos, orientation=rot)), log_time=ns)
+            self._ch["tf"].log(
+                m.FrameTransform(
+                    timestamp=stamp,
+                    parent_frame_id=self.fixed_frame,
+                    child_frame_id="base_link",
+                    translation=pos,
+                    rotation=rot,
+                ),
+                log_time=ns,
+            )
+            self._ch["pose"].log(
+                m.PoseInFrame(
+                    timestamp=stamp, frame_id=self.fixed_frame, pose=m.Pose(position=pos, orientation=rot)
+                ),
+                log_time=ns,
+            )
         elif kind in ("scan", "rawscan"):
             if kind == "rawscan":
                 from ptinav.viz.points import register_scans
@@ -413,22 +503,45 @@ class LiveView:
                 pts = register_scans(*data)
                 data = np.column_stack([pts.xyz, pts.reflectivity.astype(np.float32)]).astype(np.float32)
             f32 = m.PackedElementFieldNumericType.Float32
-            fields = [m.PackedElementField(name=n, offset=4 * k, type=f32)
-                      for k, n in enumerate(("x", "y", "z", "reflectivity"))]
-            self._ch["scan"].log(m.PointCloud(timestamp=stamp, frame_id=self.fixed_frame, point_stride=16,
-                                              fields=fields, data=data.tobytes()), log_time=ns)
+            fields = [
+                m.PackedElementField(name=n, offset=4 * k, type=f32)
+                for k, n in enumerate(("x", "y", "z", "reflectivity"))
+            ]
+            self._ch["scan"].log(
+                m.PointCloud(
+                    timestamp=stamp,
+                    frame_id=self.fixed_frame,
+                    point_stride=16,
+                    fields=fields,
+                    data=data.tobytes(),
+                ),
+                log_time=ns,
+            )
         elif kind == "map":
             ox, oy, cs, yaw, cells = data
             f32 = m.PackedElementFieldNumericType.Float32
             rows, cols = cells.shape[:2]
             qx, qy, qz, qw = quaternion_from_euler(0.0, 0.0, yaw)
-            self._ch["map"].log(m.Grid(
-                timestamp=stamp, frame_id=self.fixed_frame,
-                pose=m.Pose(position=m.Vector3(x=ox, y=oy, z=0.0), orientation=m.Quaternion(x=qx, y=qy, z=qz, w=qw)),
-                column_count=cols, cell_size=m.Vector2(x=cs, y=cs), row_stride=8 * cols, cell_stride=8,
-                fields=[m.PackedElementField(name="elevation", offset=0, type=f32),
-                        m.PackedElementField(name="traversability", offset=4, type=f32)],
-                data=np.ascontiguousarray(cells, dtype=np.float32).tobytes()), log_time=ns)
+            self._ch["map"].log(
+                m.Grid(
+                    timestamp=stamp,
+                    frame_id=self.fixed_frame,
+                    pose=m.Pose(
+                        position=m.Vector3(x=ox, y=oy, z=0.0),
+                        orientation=m.Quaternion(x=qx, y=qy, z=qz, w=qw),
+                    ),
+                    column_count=cols,
+                    cell_size=m.Vector2(x=cs, y=cs),
+                    row_stride=8 * cols,
+                    cell_stride=8,
+                    fields=[
+                        m.PackedElementField(name="elevation", offset=0, type=f32),
+                        m.PackedElementField(name="traversability", offset=4, type=f32),
+                    ],
+                    data=np.ascontiguousarray(cells, dtype=np.float32).tobytes(),
+                ),
+                log_time=ns,
+            )
         else:  # JSON channels
             msg = dict(data)
             msg["t"] = t
@@ -446,7 +559,7 @@ def window_for_live(cycle, nav_pose, frame=None) -> dict:
     elev = np.where(w["seen"], w["elevation"], np.nan)
     # The elevation window is ws + 2L wide, the TI window ws: crop to the TI's cells.
     m = (elev.shape[0] - ti.shape[0]) // 2
-    elev = elev[m:m + ti.shape[0], m:m + ti.shape[1]]
+    elev = elev[m : m + ti.shape[0], m : m + ti.shape[1]]
     cs = cycle.params.map.cell_size_m
     half = ti.shape[0] // 2
     ci, cj = math.floor(nav_pose.x / cs), math.floor(nav_pose.y / cs)
@@ -494,7 +607,9 @@ class SimLiveBridge:
     def on_cycle(self, rec) -> None:
         window = None
         if self._cycle is not None and self._n % self.map_every == 0:
-            nav_pose = self._frame.to_nav(rec.estimated_pose) if self._frame is not None else rec.estimated_pose
+            nav_pose = (
+                self._frame.to_nav(rec.estimated_pose) if self._frame is not None else rec.estimated_pose
+            )
             window = window_for_live(self._cycle, nav_pose, self._frame)
         self._n += 1
         frame_yaw = self._frame.origin.yaw if self._frame is not None else 0.0
@@ -546,12 +661,20 @@ class _ObservedCycle:
         live, inner = self._tap.live, self._inner
         t = float(diag.t)
         live.publish_pose(t, diag.pose)
-        live.publish_scans(t, ranges, reflectivity, valid, [inner.pose_at(float(ts)) for ts in scan_times],
-                           inner.params)
-        live.publish_histogram(t, diag.histogram, command.heading_rad, command.valleys,
-                               (command.threshold_low, command.threshold_high),
-                               target_direction=command.target_direction_rad, yaw=diag.pose.yaw,
-                               blocked=command.blocked_sectors, winning_valley=command.winning_valley)
+        live.publish_scans(
+            t, ranges, reflectivity, valid, [inner.pose_at(float(ts)) for ts in scan_times], inner.params
+        )
+        live.publish_histogram(
+            t,
+            diag.histogram,
+            command.heading_rad,
+            command.valleys,
+            (command.threshold_low, command.threshold_high),
+            target_direction=command.target_direction_rad,
+            yaw=diag.pose.yaw,
+            blocked=command.blocked_sectors,
+            winning_valley=command.winning_valley,
+        )
         if self._n % self._tap.map_every == 0:
             w = window_for_live(inner, diag.pose)
             live.publish_map_update(t, w["origin_xy"], w["cell_size"], w["elevation"], w["ti"])
@@ -570,6 +693,7 @@ class _ObservedBase:
         def emergency_stop() -> None:
             attr()
             self._publish(0.0, 0.0)
+
         return emergency_stop
 
     def set_velocity(self, v_mps: float, omega_radps: float):

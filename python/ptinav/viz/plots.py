@@ -19,9 +19,9 @@ from matplotlib.colors import LightSource  # noqa: E402
 
 from ptinav.frames import rotation_from_euler, sector_of, wrap_2pi, wrap_pi, xy_from_frame  # noqa: E402
 
-HEADING_TO_GOAL_RAD = math.radians(15.0)   # "heading to the goal": |yaw − target| below this
-ALIGNED_RAD = math.radians(10.0)           # "aligned with the chosen heading": |yaw − heading| below this
-AWAY_RAD = math.radians(20.0)              # the winning valley's heading at least this far from Kt
+HEADING_TO_GOAL_RAD = math.radians(15.0)  # "heading to the goal": |yaw − target| below this
+ALIGNED_RAD = math.radians(10.0)  # "aligned with the chosen heading": |yaw − heading| below this
+AWAY_RAD = math.radians(20.0)  # the winning valley's heading at least this far from Kt
 
 
 def valley_contains(start: int, end: int, k: int, sectors: int) -> bool:
@@ -30,6 +30,7 @@ def valley_contains(start: int, end: int, k: int, sectors: int) -> bool:
 
 
 # -- the two moments of Fig. 7 -----------------------------------------------------------
+
 
 def find_avoidance_start(records: Sequence, yaw_offset: float) -> Optional[int]:
     """Index of the first cycle at which avoidance starts: the sector of the target
@@ -68,6 +69,7 @@ def find_winning_valley(records: Sequence, yaw_offset: float, after: int) -> Opt
 
 # -- drawing helpers ---------------------------------------------------------------------
 
+
 def shaded_terrain(ax, terrain, cmap: str = "gist_earth", shade: bool = True):
     """The height field, hill-shaded (``shade``) with 5 cm contours, or flat-coloured
     (smaller GIFs); returns the image."""
@@ -76,8 +78,15 @@ def shaded_terrain(ax, terrain, cmap: str = "gist_earth", shade: bool = True):
     lo, hi = float(np.min(h)), float(np.max(h))
     span = max(hi - lo, 1e-6)
     if not shade:
-        im = ax.imshow(h, origin="lower", extent=(0, ex, 0, ey), cmap=cmap, vmin=lo - 0.15 * span,
-                       vmax=hi + 0.15 * span, interpolation="nearest")
+        im = ax.imshow(
+            h,
+            origin="lower",
+            extent=(0, ex, 0, ey),
+            cmap=cmap,
+            vmin=lo - 0.15 * span,
+            vmax=hi + 0.15 * span,
+            interpolation="nearest",
+        )
         ax.set_xlim(0, ex)
         ax.set_ylim(0, ey)
         ax.set_aspect("equal")
@@ -85,15 +94,35 @@ def shaded_terrain(ax, terrain, cmap: str = "gist_earth", shade: bool = True):
         ax.set_ylabel("y [m]")
         return im
     ls = LightSource(azdeg=315, altdeg=35)
-    rgb = ls.shade(h, cmap=plt.get_cmap(cmap), vert_exag=8.0 / span * min(ex, ey) / 10.0,
-                   blend_mode="soft", vmin=lo - 0.15 * span, vmax=hi + 0.15 * span)
+    rgb = ls.shade(
+        h,
+        cmap=plt.get_cmap(cmap),
+        vert_exag=8.0 / span * min(ex, ey) / 10.0,
+        blend_mode="soft",
+        vmin=lo - 0.15 * span,
+        vmax=hi + 0.15 * span,
+    )
     ax.imshow(rgb, origin="lower", extent=(0, ex, 0, ey), interpolation="bilinear")
     if span > 0.01:
         step = 0.05 if span > 0.05 else span / 4.0
-        ax.contour(np.linspace(0, ex, h.shape[1]), np.linspace(0, ey, h.shape[0]), h,
-                   levels=np.arange(lo + step / 2, hi, step), colors="k", linewidths=0.4, alpha=0.5)
-    im = ax.imshow(h, origin="lower", extent=(0, ex, 0, ey), cmap=cmap, vmin=lo - 0.15 * span,
-                   vmax=hi + 0.15 * span, alpha=0.0)
+        ax.contour(
+            np.linspace(0, ex, h.shape[1]),
+            np.linspace(0, ey, h.shape[0]),
+            h,
+            levels=np.arange(lo + step / 2, hi, step),
+            colors="k",
+            linewidths=0.4,
+            alpha=0.5,
+        )
+    im = ax.imshow(
+        h,
+        origin="lower",
+        extent=(0, ex, 0, ey),
+        cmap=cmap,
+        vmin=lo - 0.15 * span,
+        vmax=hi + 0.15 * span,
+        alpha=0.0,
+    )
     ax.set_xlim(0, ex)
     ax.set_ylim(0, ey)
     ax.set_aspect("equal")
@@ -142,6 +171,7 @@ def failure_point(result):
 
 # -- terrain.png -------------------------------------------------------------------------
 
+
 def plot_terrain(result, path: Path) -> Path:
     """terrain.png: shaded height field, true and dead-reckoned trajectories, S, G, and
     the collision (stall, tip-over) point if any."""
@@ -173,6 +203,7 @@ def plot_terrain(result, path: Path) -> Path:
 
 # -- maps.png ----------------------------------------------------------------------------
 
+
 def map_grids(result) -> dict:
     """The navigator's map as dense navigation-frame grids plus the map-wide TI.
 
@@ -198,11 +229,23 @@ def map_grids(result) -> dict:
     seen = cert > 0
     yaw_n = result.records[-1].estimated_pose.yaw - result.nav_yaw_offset if result.records else 0.0
     yaw_n = wrap_2pi(yaw_n)
-    ti = traversability(np.where(seen, elev, 0.0), seen, cs, yaw_n,
-                        conventional=result.ti_mode == "conventional",
-                        params=result.cycle.params.histogram.traversability)
-    return {"elevation": elev, "certainty": np.where(seen, cert, np.nan), "ti": ti, "i0": i0, "j0": j0,
-            "cell_size": cs, "yaw_nav": yaw_n}
+    ti = traversability(
+        np.where(seen, elev, 0.0),
+        seen,
+        cs,
+        yaw_n,
+        conventional=result.ti_mode == "conventional",
+        params=result.cycle.params.histogram.traversability,
+    )
+    return {
+        "elevation": elev,
+        "certainty": np.where(seen, cert, np.nan),
+        "ti": ti,
+        "i0": i0,
+        "j0": j0,
+        "cell_size": cs,
+        "yaw_nav": yaw_n,
+    }
 
 
 def _cell_corners_world(result, g) -> tuple:
@@ -230,8 +273,13 @@ def plot_maps(result, path: Path) -> Path:
     layers = (
         ("elevation [m] (navigation frame z)", g["elevation"], "viridis", None, None),
         ("certainty (Eq. 13; 0 = unseen, 255 max)", g["certainty"], "magma", 0, 255),
-        (f"traversability index τ (Eq. 16) at ψ = {math.degrees(g['yaw_nav'] + result.nav_yaw_offset) % 360:.0f}°",
-         ti, "RdYlGn_r", 0.0, max(ti_hi, 1e-6)),
+        (
+            f"traversability index τ (Eq. 16) at ψ = {math.degrees(g['yaw_nav'] + result.nav_yaw_offset) % 360:.0f}°",
+            ti,
+            "RdYlGn_r",
+            0.0,
+            max(ti_hi, 1e-6),
+        ),
     )
     tx, ty, _, _ = _trajectory(result.records) if result.records else ([], [], [], [])
     for ax, (title, data, cmap, lo, hi) in zip(axes, layers):
@@ -246,8 +294,10 @@ def plot_maps(result, path: Path) -> Path:
         ax.set_ylim(0, ey)
         ax.set_xlabel("x [m]")
     axes[0].set_ylabel("y [m]")
-    fig.suptitle(f"{result.scenario.name}: the navigator's terrain map ({result.ti_mode} TI); dark = unseen or unknown",
-                 fontsize=10)
+    fig.suptitle(
+        f"{result.scenario.name}: the navigator's terrain map ({result.ti_mode} TI); dark = unseen or unknown",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -255,6 +305,7 @@ def plot_maps(result, path: Path) -> Path:
 
 
 # -- PTI histograms ----------------------------------------------------------------------
+
 
 def draw_histogram(ax, rec, yaw_offset: float, index: int):
     """Draw one cycle's PTI histogram the way the paper's Fig. 7b/7c does: bars over the
@@ -270,16 +321,33 @@ def draw_histogram(ax, rec, yaw_offset: float, index: int):
     bars = ax.bar(left, h, width=xi, align="edge", color=colors, edgecolor="none")
     for v, name, ls in ((rec.threshold_low, "τ_low", ":"), (rec.threshold_high, "τ_high", "--")):
         ax.axhline(v, color="k", ls=ls, lw=0.9)
-        ax.annotate(name, (359.0, v), xytext=(0, 2), textcoords="offset points", ha="right", fontsize=7,
-                    bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.8})
+        ax.annotate(
+            name,
+            (359.0, v),
+            xytext=(0, 2),
+            textcoords="offset points",
+            ha="right",
+            fontsize=7,
+            bbox={"boxstyle": "square,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.8},
+        )
     top = max(3.0 * rec.threshold_high, float(np.max(h)) * 1.05 if h.size else 1.0)
     ax.set_ylim(0, top)
 
-    def vline(angle_rad: float, label: str, color: str, ls: str = "-", dy: int = -12, left: bool = False) -> None:
+    def vline(
+        angle_rad: float, label: str, color: str, ls: str = "-", dy: int = -12, left: bool = False
+    ) -> None:
         d = math.degrees(angle_rad) % 360.0
         ax.axvline(d, color=color, ls=ls, lw=1.4)
-        ax.annotate(label, (d, top), xytext=(-3 if left else 3, dy), textcoords="offset points", color=color,
-                    fontsize=9, fontweight="bold", ha="right" if left else "left")
+        ax.annotate(
+            label,
+            (d, top),
+            xytext=(-3 if left else 3, dy),
+            textcoords="offset points",
+            color=color,
+            fontsize=9,
+            fontweight="bold",
+            ha="right" if left else "left",
+        )
 
     # Kt and Kh labels on opposite sides of their lines so that close lines stay readable.
     kt_left = float(wrap_pi(rec.target_direction - rec.true_pose.yaw)) < 0.0
@@ -288,8 +356,8 @@ def draw_histogram(ax, rec, yaw_offset: float, index: int):
     vline(rec.heading_cmd, "chosen", "purple", "--", dy=-26, left=not kt_left)
     if rec.winning_valley >= 0:
         s, e = rec.valleys[rec.winning_valley]
-        r_deg = (s * xi + off) % 360.0              # right border: the valley's clockwise end
-        l_deg = ((e + 1) * xi + off) % 360.0        # left border: counter-clockwise end
+        r_deg = (s * xi + off) % 360.0  # right border: the valley's clockwise end
+        l_deg = ((e + 1) * xi + off) % 360.0  # left border: counter-clockwise end
         for d, name in ((r_deg, "R"), (l_deg, "L")):
             ax.axvline(d, color="k", lw=0.8)
             ax.annotate(name, (d, top * 0.8), xytext=(2, 0), textcoords="offset points", fontsize=9)
@@ -297,8 +365,11 @@ def draw_histogram(ax, rec, yaw_offset: float, index: int):
     ax.set_xticks(np.arange(0, 361, 45))
     ax.set_xlabel("direction (world frame) [deg]")
     ax.set_ylabel("PTI h_k [TI²·m]")
-    ax.set_title(f"t = {index} ({rec.t:.1f} s), Vel = {rec.v_cmd:.2f} m/s, "
-                 f"Yaw = {math.degrees(rec.true_pose.yaw) % 360:.0f}°", fontsize=10)
+    ax.set_title(
+        f"t = {index} ({rec.t:.1f} s), Vel = {rec.v_cmd:.2f} m/s, "
+        f"Yaw = {math.degrees(rec.true_pose.yaw) % 360:.0f}°",
+        fontsize=10,
+    )
     return bars
 
 
@@ -324,16 +395,32 @@ def write_static_figures(result, out: Path, log: Callable[[str], None] = print) 
     recs = result.records
     ia = find_avoidance_start(recs, result.nav_yaw_offset)
     if ia is None:
-        log("histogram_avoidance.png skipped: avoidance never started (the target sector was never "
-            "blocked while the robot headed to the goal)")
+        log(
+            "histogram_avoidance.png skipped: avoidance never started (the target sector was never "
+            "blocked while the robot headed to the goal)"
+        )
         return written
-    written.append(plot_histogram(result, ia, out / "histogram_avoidance.png",
-                                  "avoidance starts (target sector blocked while heading to the goal)"))
+    written.append(
+        plot_histogram(
+            result,
+            ia,
+            out / "histogram_avoidance.png",
+            "avoidance starts (target sector blocked while heading to the goal)",
+        )
+    )
     iv = find_winning_valley(recs, result.nav_yaw_offset, ia)
     if iv is None:
-        log("histogram_valley.png skipped: no winning valley away from the target direction with the "
-            "robot aligned to it after avoidance started")
+        log(
+            "histogram_valley.png skipped: no winning valley away from the target direction with the "
+            "robot aligned to it after avoidance started"
+        )
     else:
-        written.append(plot_histogram(result, iv, out / "histogram_valley.png",
-                                      "winning valley away from the target, robot aligned with it"))
+        written.append(
+            plot_histogram(
+                result,
+                iv,
+                out / "histogram_valley.png",
+                "winning valley away from the target, robot aligned with it",
+            )
+        )
     return written

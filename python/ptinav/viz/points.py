@@ -49,13 +49,16 @@ class ScanPoints:
     def concatenate(parts: List["ScanPoints"]) -> "ScanPoints":
         if not parts:
             return ScanPoints.empty()
-        return ScanPoints(np.concatenate([p.xyz for p in parts]),
-                          np.concatenate([p.reflectivity for p in parts]),
-                          np.concatenate([p.t for p in parts]))
+        return ScanPoints(
+            np.concatenate([p.xyz for p in parts]),
+            np.concatenate([p.reflectivity for p in parts]),
+            np.concatenate([p.t for p in parts]),
+        )
 
 
-def register_cycle_points(times, ranges, reflectivity, valid, cycle, frame=None,
-                          scan_stride: int = 1) -> ScanPoints:
+def register_cycle_points(
+    times, ranges, reflectivity, valid, cycle, frame=None, scan_stride: int = 1
+) -> ScanPoints:
     """Register one cycle's scans as the navigator does, in the world frame.
 
     Parameters
@@ -78,11 +81,18 @@ def register_cycle_points(times, ranges, reflectivity, valid, cycle, frame=None,
     if int(scan_stride) != scan_stride or scan_stride < 1:
         raise ValueError("scan_stride: must be an integer >= 1")
     ks = range(0, len(times), int(scan_stride))
-    pts = register_scans([ranges[k] for k in ks], [reflectivity[k] for k in ks], [valid[k] for k in ks],
-                         [cycle.pose_at(float(times[k])) for k in ks], cycle.params, [times[k] for k in ks])
+    pts = register_scans(
+        [ranges[k] for k in ks],
+        [reflectivity[k] for k in ks],
+        [valid[k] for k in ks],
+        [cycle.pose_at(float(times[k])) for k in ks],
+        cycle.params,
+        [times[k] for k in ks],
+    )
     if frame is not None and len(pts):
-        pts = ScanPoints(frame.points_to_world(pts.xyz.astype(np.float64)).astype(np.float32),
-                         pts.reflectivity, pts.t)
+        pts = ScanPoints(
+            frame.points_to_world(pts.xyz.astype(np.float64)).astype(np.float32), pts.reflectivity, pts.t
+        )
     return pts
 
 
@@ -108,14 +118,20 @@ def register_scans(ranges, reflectivity, valid, poses, params, times=None) -> Sc
         r = np.asarray(ranges[k], dtype=np.float64)[sl]
         rho = np.asarray(reflectivity[k], dtype=np.float64)[sl]
         ok = np.asarray(valid[k], dtype=bool)[sl]
-        keep = preprocess_scan(r, rho, ok, lay.angular_step_rad, segmenter=params.segmenter,
-                               mixed_pixel=params.mixed_pixel).keep
+        keep = preprocess_scan(
+            r, rho, ok, lay.angular_step_rad, segmenter=params.segmenter, mixed_pixel=params.mixed_pixel
+        ).keep
         if not keep.any():
             continue
         pts = scan_to_points(r[keep], bearings[keep], pose, params.mount)
         t = 0.0 if times is None else float(times[k])
-        parts.append(ScanPoints(pts.astype(np.float32), np.clip(np.rint(rho[keep]), 0, 255).astype(np.uint8),
-                                np.full(pts.shape[0], t, dtype=np.float32)))
+        parts.append(
+            ScanPoints(
+                pts.astype(np.float32),
+                np.clip(np.rint(rho[keep]), 0, 255).astype(np.uint8),
+                np.full(pts.shape[0], t, dtype=np.float32),
+            )
+        )
     return ScanPoints.concatenate(parts)
 
 
@@ -148,8 +164,13 @@ class ScanPointRecorder:
         Called with every cycle's full-resolution :class:`ScanPoints` (the live view).
     """
 
-    def __init__(self, voxel_m: float = 0.03, max_points: int = 400_000, scan_stride: int = 1,
-                 listener: Optional[Callable[[ScanPoints], None]] = None) -> None:
+    def __init__(
+        self,
+        voxel_m: float = 0.03,
+        max_points: int = 400_000,
+        scan_stride: int = 1,
+        listener: Optional[Callable[[ScanPoints], None]] = None,
+    ) -> None:
         if not (math.isfinite(voxel_m) and voxel_m > 0.0):
             raise ValueError("voxel_m: must be a finite number > 0")
         if int(max_points) != max_points or max_points < 1:
@@ -161,7 +182,7 @@ class ScanPointRecorder:
         self._kept = ScanPoints.empty()
         self._pending: List[ScanPoints] = []
         self._pending_n = 0
-        self.registered = 0   # every point registered, before subsampling
+        self.registered = 0  # every point registered, before subsampling
 
     def __call__(self, times, ranges, reflectivity, valid, cycle, frame=None) -> ScanPoints:
         """Register and keep one cycle's scans; returns them at full resolution."""
@@ -198,15 +219,22 @@ def save_points(points: ScanPoints, path, voxel_m: float = 0.0, registered: int 
     uint8 (n,), ``t`` float32 (n,) [s], ``voxel_m`` and ``registered`` (points before
     subsampling, −1 unknown)."""
     path = Path(path)
-    np.savez_compressed(path, xyz=points.xyz.astype(np.float32).reshape(-1, 3),
-                        reflectivity=points.reflectivity.astype(np.uint8),
-                        t=points.t.astype(np.float32), voxel_m=np.float64(voxel_m),
-                        registered=np.int64(registered))
+    np.savez_compressed(
+        path,
+        xyz=points.xyz.astype(np.float32).reshape(-1, 3),
+        reflectivity=points.reflectivity.astype(np.uint8),
+        t=points.t.astype(np.float32),
+        voxel_m=np.float64(voxel_m),
+        registered=np.int64(registered),
+    )
     return path
 
 
 def load_points(path) -> ScanPoints:
     """Read ``points.npz``."""
     with np.load(Path(path)) as z:
-        return ScanPoints(np.asarray(z["xyz"], np.float32).reshape(-1, 3),
-                          np.asarray(z["reflectivity"], np.uint8), np.asarray(z["t"], np.float32))
+        return ScanPoints(
+            np.asarray(z["xyz"], np.float32).reshape(-1, 3),
+            np.asarray(z["reflectivity"], np.uint8),
+            np.asarray(z["t"], np.float32),
+        )

@@ -19,10 +19,19 @@ from ptinav.viz.points import ScanPoints, load_points
 
 SCENE_VERSION = 1
 CYCLE_ARRAYS = {  # name: trailing shape (n cycles first); docs/run-format.md
-    "t": (), "true_pose": (6,), "estimated_pose": (6,), "v_cmd": (), "omega_cmd": (),
-    "heading_cmd": (), "target_direction": (), "histogram": ("sectors",),
-    "blocked_sectors": ("sectors",), "threshold_low": (), "threshold_high": (),
-    "winning_valley": (2,), "blocked": (),
+    "t": (),
+    "true_pose": (6,),
+    "estimated_pose": (6,),
+    "v_cmd": (),
+    "omega_cmd": (),
+    "heading_cmd": (),
+    "target_direction": (),
+    "histogram": ("sectors",),
+    "blocked_sectors": ("sectors",),
+    "threshold_low": (),
+    "threshold_high": (),
+    "winning_valley": (2,),
+    "blocked": (),
 }
 MAP_ARRAYS = ("i", "j", "elevation", "certainty", "cell_size", "frame_origin")
 
@@ -114,12 +123,20 @@ class RunData:
         cert = np.zeros((rows, cols), np.uint8)
         elev[j - j0, i - i0] = self.map["elevation"]
         cert[j - j0, i - i0] = self.map["certainty"]
-        return {"elevation": elev, "certainty": cert, "seen": cert > 0, "i0": i0, "j0": j0,
-                "cell_size": float(self.map["cell_size"])}
+        return {
+            "elevation": elev,
+            "certainty": cert,
+            "seen": cert > 0,
+            "i0": i0,
+            "j0": j0,
+            "cell_size": float(self.map["cell_size"]),
+        }
 
     def nav_to_world(self, xyz) -> np.ndarray:
         """Points (…, 3) of the navigation frame in the world (``map.npz`` frame_origin)."""
-        o = np.asarray(self.map["frame_origin"] if self.map is not None else self.scene["frame_origin"], float)
+        o = np.asarray(
+            self.map["frame_origin"] if self.map is not None else self.scene["frame_origin"], float
+        )
         r = rotation_from_euler(o[3], o[4], o[5])
         return np.asarray(xyz, float) @ r.T + o[:3]
 
@@ -162,6 +179,8 @@ def load_run(run_dir) -> RunData:
     if (d / "map.npz").is_file():
         with np.load(d / "map.npz") as z:
             mp = {k: np.asarray(z[k]) for k in z.files}
-    scene = json.loads((d / "scene.json").read_text(encoding="utf-8")) if (d / "scene.json").is_file() else None
+    scene = (
+        json.loads((d / "scene.json").read_text(encoding="utf-8")) if (d / "scene.json").is_file() else None
+    )
     pts = load_points(d / "points.npz") if (d / "points.npz").is_file() else None
     return RunData(d, metrics, traj, cycles, mp, scene, pts)

@@ -169,8 +169,14 @@ class Relay:
         self._queues[address] = queue
         wake = asyncio.Event()
         try:
-            async with connect(self.upstream, subprotocols=[viewer.subprotocol or SUBPROTOCOLS[0]],
-                               compression=None, max_size=None, ping_interval=None) as sdk:
+            async with connect(
+                self.upstream,
+                subprotocols=[viewer.subprotocol or SUBPROTOCOLS[0]],
+                compression=None,
+                max_size=None,
+                ping_interval=None,
+            ) as sdk:
+
                 async def from_sdk() -> None:
                     async for frame in sdk:
                         if push_bounded(queue, frame, self.backlog):
@@ -220,9 +226,16 @@ async def _serve(host: str, port: int, relay: Relay) -> None:
             loop.call_soon_threadsafe(parent_gone.set)
 
     try:
-        server = await serve(relay.handle, host, port, subprotocols=list(SUBPROTOCOLS),
-                             compression=None, max_size=MAX_VIEWER_FRAME, ping_interval=None,
-                             close_timeout=CLOSE_TIMEOUT_S)
+        server = await serve(
+            relay.handle,
+            host,
+            port,
+            subprotocols=list(SUBPROTOCOLS),
+            compression=None,
+            max_size=MAX_VIEWER_FRAME,
+            ping_interval=None,
+            close_timeout=CLOSE_TIMEOUT_S,
+        )
     except OSError as exc:
         relay.send_line({"error": f"cannot listen on {host}:{port} ({exc.strerror or exc})"})
         return
@@ -234,7 +247,7 @@ async def _serve(host: str, port: int, relay: Relay) -> None:
     finally:
         reporter.cancel()
         relay.abandon_queues()
-        relay.send_line({"clients": relay.counts()})     # before a stalled viewer can delay us
+        relay.send_line({"clients": relay.counts()})  # before a stalled viewer can delay us
         server.close(close_connections=True)
         try:
             await asyncio.wait_for(server.wait_closed(), CLOSE_TIMEOUT_S + 1.0)
@@ -280,12 +293,26 @@ class RelayProcess:
             raise ValueError("backlog: must be an integer >= 1")
         # -c rather than the script itself, so that the script's folder (ptinav/viz) is
         # not put on the child's sys.path; and no import of ptinav in the child.
-        launcher = ("import runpy, sys; del sys.path[0]; sys.argv = sys.argv[1:]; "
-                    "runpy.run_path(sys.argv[0], run_name='__main__')")
+        launcher = (
+            "import runpy, sys; del sys.path[0]; sys.argv = sys.argv[1:]; "
+            "runpy.run_path(sys.argv[0], run_name='__main__')"
+        )
         self._proc = subprocess.Popen(
-            [sys.executable, "-c", launcher, str(Path(__file__).resolve()), str(host), str(int(port)),
-             str(int(upstream_port)), str(int(backlog))],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, bufsize=0)
+            [
+                sys.executable,
+                "-c",
+                launcher,
+                str(Path(__file__).resolve()),
+                str(host),
+                str(int(port)),
+                str(int(upstream_port)),
+                str(int(backlog)),
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            bufsize=0,
+        )
         self._lock = threading.Lock()
         self._clients: Dict[str, dict] = {}
         first = self._first_line(START_TIMEOUT_S)
