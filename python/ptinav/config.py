@@ -507,6 +507,13 @@ def _toml_value(v: Any) -> str:
 # --- reading -------------------------------------------------------------------------
 
 
+#: Keys of earlier versions that live elsewhere now, and where.
+MOVED_KEYS = {
+    "loop.gyro_calibration_s": "[task] gyro_calibration_s (docs/navigator.md)",
+    "loop.nominal_scan_rate_hz": "[scan] scan_period_s, its inverse (docs/configuration.md)",
+}
+
+
 def _error(exc: ValidationError, source: str) -> ConfigError:
     """The first problem of a pydantic ``ValidationError`` as a :class:`ConfigError`."""
     err = exc.errors()[0]
@@ -516,6 +523,8 @@ def _error(exc: ValidationError, source: str) -> ConfigError:
         key = ctx.get("key") or ".".join(loc + ([ctx["field"]] if ctx.get("field") else []))
         return ConfigError(key, ctx["reason"], source)
     key = ".".join(loc)
+    if err["type"] == "extra_forbidden" and key in MOVED_KEYS:
+        return ConfigError(key, f"moved: it is now {MOVED_KEYS[key]}", source)
     if err["type"] == "extra_forbidden":
         model: Any = Config
         for part in loc[:-1]:

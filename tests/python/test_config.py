@@ -3,6 +3,7 @@ the key, and the limits bounding every command."""
 
 import dataclasses
 import math
+import re
 
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -156,6 +157,18 @@ def test_bad_values_are_errors_naming_the_key(text, key):
     assert str(err.value).startswith(f"robot.toml: {key}: ")
     assert err.value.key == key
     assert "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "text, where",
+    [
+        ("[loop]\ngyro_calibration_s = 5.0\n", "[task] gyro_calibration_s"),
+        ("[loop]\nnominal_scan_rate_hz = 75.0\n", "[scan] scan_period_s"),
+    ],
+)
+def test_a_key_that_moved_says_where_it_is_now(text, where):
+    with pytest.raises(ConfigError, match=r"moved: it is now " + re.escape(where)):
+        config_from_toml(text, "robot.toml")
 
 
 def test_file_problems_are_config_errors(tmp_path):
