@@ -49,6 +49,5 @@ echo "== Python tests (pytest)"
 # Exit status 5 (no test collected) counts as a failure: the suite must run.
 # PTINAV_TEST_ROS=1: the ROS 2 tests fail, not skip, without the ros extra. Their nodes
 # find each other on this host only (tests/python/conftest.py sets the discovery range
-# and a domain per test). PTINAV_TEST_STYLE=1: the lint and format checks
-# (tests/python/test_style.py) fail, not skip, without ruff and clang-format (test extra).
-PTINAV_TEST_ROS=1 PTINAV_TEST_STYLE=1 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_LOCALHOST_ONLY=1 "$py" -m pytest -q tests/python
+# and a domain per test).
+PTINAV_TEST_ROS=1 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_LOCALHOST_ONLY=1 "$py" -m pytest -q tests/python

@@ -143,9 +143,12 @@ def sim(
         scn = load_scenario(scenario)
     except ScenarioError as exc:
         raise UserError(str(exc)) from None
+    from ptinav.core import NavigationParams
+
     params = _navigation_params(config)
+    nominal = params if params is not None else NavigationParams()
     out_dir = out if out is not None else Path("runs") / scn.name
-    tap = _open_bag(bag, scn, params) if bag is not None else None
+    tap = _open_bag(bag, nominal.scan, scn.robot_params().kinematic_track_m) if bag is not None else None
     # Registered points for points.npz and the live view (ptinav.viz; docs/run-format.md).
     from ptinav.viz import ScanPointRecorder, save_view_data
 
@@ -154,9 +157,6 @@ def sim(
     if live or live_address is not None or record is not None:
         view, bridge = _start_live_view(live or live_address is not None, live_address, record, recorder)
         on_scans, on_live = bridge.on_scans, bridge.on_cycle
-    from ptinav.core import NavigationParams
-
-    nominal = params if params is not None else NavigationParams()
     period = nominal.scans_per_cycle / nominal.scan.scan_rate_hz  # one cycle's simulated time
     import time
 
@@ -200,35 +200,19 @@ def sim(
         raise typer.Exit(1)
 
 
-def _open_bag(bag: Path, scn, params):
-    """The recorder of ``ptinav sim --bag`` (the ``ros`` extra's rosbags)."""
+def _open_bag(bag: Path, layout, track_m: float, robot: bool = False):
+    """The recorder of ``--bag`` (the ``ros`` extra's rosbags): ``ptinav sim``'s, or with
+    ``robot`` that of ``ptinav run``, whose beams are one angular step of the sweep apart in
+    time (1/(360 · 75) s on the LMS 200 at 1°)."""
     try:
-        from ptinav.ros.bag import BagError, SimRecorder
+        from ptinav.ros.bag import BagError, RunRecorder, SimRecorder
     except ImportError as exc:
         raise UserError(f"--bag needs the ros extra (pip install 'ptinav[ros]'): {exc}") from None
-    from ptinav.core import NavigationParams
-
-    layout = (params or NavigationParams()).scan
     try:
-        return SimRecorder(bag, layout, track_m=scn.robot_params().kinematic_track_m)
-    except BagError as exc:
-        raise UserError(f"--bag: {exc}") from None
-
-
-def _open_run_bag(bag: Path, cfg):
-    """The recorder of ``ptinav run --bag``: the LMS 200's beams 1/(360 · 75) s apart, the
-    P3-DX's kinematic track for the wheel odometry."""
-    try:
-        from ptinav.ros.bag import BagError, RunRecorder
-    except ImportError as exc:
-        raise UserError(f"--bag needs the ros extra (pip install 'ptinav[ros]'): {exc}") from None
-    from ptinav.devices.lms200 import MIRROR_HZ
-    from ptinav.p3dx_geometry import KINEMATIC_TRACK_M
-
-    layout = cfg.navigation_params().scan
-    beam_interval_s = layout.angular_step_rad / (2.0 * math.pi * MIRROR_HZ)
-    try:
-        return RunRecorder(bag, layout, track_m=KINEMATIC_TRACK_M, beam_interval_s=beam_interval_s)
+        if robot:
+            beam_interval_s = layout.angular_step_rad / (2.0 * math.pi) * layout.scan_period_s
+            return RunRecorder(bag, layout, track_m=track_m, beam_interval_s=beam_interval_s)
+        return SimRecorder(bag, layout, track_m=track_m)
     except BagError as exc:
         raise UserError(f"--bag: {exc}") from None
 
@@ -338,7 +322,9 @@ def run(
 
     view = tap = recorder = None
     if bag is not None:
-        recorder = _open_run_bag(bag, cfg)
+        from ptinav.p3dx_geometry import KINEMATIC_TRACK_M
+
+        recorder = _open_bag(bag, cfg.navigation_params().scan, KINEMATIC_TRACK_M, robot=True)
     if live or live_address is not None or record is not None:  # live view (docs/visualisation.md)
         from ptinav.viz.live import RobotLiveTap
 

@@ -2,9 +2,8 @@
 ``ruff check``, ``ruff format --check`` and ``clang-format --dry-run -Werror``, run as
 ``bash scripts/format.sh --check`` runs them, and a failure names every offending file.
 
-ruff and clang-format come with the test extra (``pip install -e '.[test]'``). Without
-them these tests skip, unless PTINAV_TEST_STYLE=1 (scripts/test.sh sets it), which makes
-a missing tool a failure.
+ruff and clang-format come with the test extra (``pip install -e '.[test]'``), as pytest
+does: a missing tool is a failure that says how to install it.
 """
 
 import os
@@ -31,10 +30,7 @@ def tools() -> dict:
     found = {"RUFF": _tool("ruff"), "CLANG_FORMAT": _tool("clang-format")}
     missing = [name for name, path in zip(("ruff", "clang-format"), found.values()) if path is None]
     if missing:
-        reason = f"{' and '.join(missing)} not installed (pip install -e '.[test]')"
-        if os.environ.get("PTINAV_TEST_STYLE") == "1":
-            pytest.fail(reason + "; PTINAV_TEST_STYLE=1 asks for the style checks")
-        pytest.skip(reason)
+        pytest.fail(f"{' and '.join(missing)} not installed (pip install -e '.[test]')")
     return found
 
 

@@ -116,11 +116,16 @@ class RateSample:
 
 @dataclass(frozen=True)
 class EncoderSample:
-    """Wheel travel since the previous sample: ``t`` [s], ``d_left_m``, ``d_right_m`` [m]."""
+    """Wheel travel since the previous sample: ``t`` [s] (its arrival too), ``d_left_m``,
+    ``d_right_m`` [m]."""
 
     t: float
     d_left_m: float
     d_right_m: float
+
+    @property
+    def arrived(self) -> float:
+        return self.t
 
 
 def scan_sample(scan: Any) -> Optional[ScanSample]:

@@ -347,7 +347,6 @@ class NavigationLoop:
                 self._send_stop(self._clock(), emergency=True)
             self._faulted = faults
             self._batch.clear()
-            self.navigator.drop_batch()
         elif self._faulted:
             self._faulted = frozenset()
             self.resumes += 1
@@ -592,7 +591,7 @@ class NavigationLoop:
                 pending.append(s)
                 self._last[stream] = s.t
                 # the watchdogs judge arrivals (a gyro packet's date may be earlier)
-                self._heard[stream] = max(self._heard[stream], getattr(s, "arrived", s.t))
+                self._heard[stream] = max(self._heard[stream], s.arrived)
 
     def _run_cycle(self, scans: List[ScanSample]) -> Optional[str]:
         """One navigation cycle; returns how the task ended (``"reached"``, ``"gave_up"``)
@@ -606,7 +605,6 @@ class NavigationLoop:
                 self.recorder.encoders(enc),
                 self.recorder.scans(scans),
             )
-        nav.drop_batch()
         for s in scans:
             nav.add_scan(s.t, s.ranges_m, s.reflectivity, s.valid)
         if gyro:

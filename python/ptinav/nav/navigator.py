@@ -280,11 +280,6 @@ class Navigator:
         """Whether K scans are in: :meth:`step` may run."""
         return self._k >= self.k_scans
 
-    def drop_batch(self) -> None:
-        """Forget the scans collected so far (a fault: the next cycle starts afresh); the
-        odometry samples are kept, the pose estimate needs them."""
-        self._k = 0
-
     # -- the cycle ---------------------------------------------------------------------
     def step(self, on_scans=None) -> Decision:
         """One navigation cycle on the K scans and every odometry sample since the last.

@@ -144,12 +144,6 @@ class SimResult:
         return np.array(rows, dtype=float).reshape(-1, len(TRAJECTORY_COLUMNS))
 
 
-def navigation_params_for(ti_mode: str, base: Optional[NavigationParams]) -> NavigationParams:
-    """The navigator's parameters for a run: ``base`` (default: ``NavigationParams()``)
-    with the TI mode chosen. The goal tolerance is the scenario's (:class:`Navigator`)."""
-    return replace(base or NavigationParams(), ti_mode=ti_mode)
-
-
 def run_simulation(
     scenario: Scenario,
     *,
@@ -199,7 +193,9 @@ def run_simulation(
     seeds = np.random.SeedSequence(seed).spawn(2)
     terrain = Terrain.from_scenario(scenario)
     robot = P3dxModel.from_scenario(terrain, scenario, seed=np.random.default_rng(seeds[0]))
-    nav = Navigator(navigation_params_for(ti_mode, params), task, goal_tolerance_m=scenario.goal.tolerance)
+    nav = Navigator(
+        replace(params or NavigationParams(), ti_mode=ti_mode), task, goal_tolerance_m=scenario.goal.tolerance
+    )
     nav_params = nav.params
     # Only the beams the navigator uses are cast (the others read "no echo").
     lidar = Lms200Model(
