@@ -623,7 +623,7 @@ class NavigationLoop:
         compute = time.perf_counter() - t0
         command, diag = decision.command, decision.diagnostics
         if self.recorder is not None:
-            self.recorder.command(scans[-1].arrived, float(command.v_mps), float(command.omega_radps))
+            self.recorder.command(scans[-1].arrived, decision.v, decision.omega)
         self.cycles += 1
         self._last_cycle_s = compute
         self.pose = diag.pose
@@ -642,7 +642,7 @@ class NavigationLoop:
             v, w = 0.0, 0.0
         else:
             now = self._clock()
-            v, w = self.limiter.limit(command.v_mps, command.omega_radps, now)
+            v, w = self.limiter.limit(decision.v, decision.omega, now)
             self._send(v, w)
             t_write = self._clock()
         arrived = scans[-1].arrived  # latency: from the last scan's last byte

@@ -177,7 +177,7 @@ def _run(bag, names, nav: Navigator, start, goal_xy, res, on_scans) -> None:
                 continue
             decision = nav.step(observe if on_scans is not None else None)
             command, diag = decision.command, decision.diagnostics
-            v, w = command.v_mps, command.omega_radps
+            v, w = decision.v, decision.omega
             res.commands.append((v, w))
             p = diag.pose
             res.rows.append((float(diag.t), p.x, p.y, p.z, p.roll, p.pitch, p.yaw, v, w, command.heading_rad))

@@ -275,7 +275,7 @@ def run_simulation(
 
         decision = nav.step(on_scans)  # on_scans (ptinav.viz) observes, changes nothing
         command, diag = decision.command, decision.diagnostics
-        v_cmd, omega_cmd = command.v_mps, command.omega_radps
+        v_cmd, omega_cmd = decision.v, decision.omega  # zero once the task has ended
         if tap is not None:
             tap.command(robot.t, v_cmd, omega_cmd)
 
